@@ -1,0 +1,1 @@
+"""SB3 training CLI, callbacks and evaluation of trained agents (issue: learned gains; not built yet)."""

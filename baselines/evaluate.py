@@ -1,0 +1,96 @@
+"""``tt-eval``: run a suite of paper cases with the scripted HC/TT baselines and report.
+
+    tt-eval --suite planar --out results/planar        # every planar case
+    tt-eval --suite planar --cases 3 4 --out /tmp/x    # a subset
+    tt-eval --list                                     # suites available
+
+Writes ``OUT/results.json`` (one row per case), ``OUT/results.md`` (ours beside the paper's, plus the
+HC/TT ratios) and ``OUT/<case>.png`` (force and position vs time, desired dashed, actual solid).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from baselines.plots import plot_case
+from baselines.report import write_reports
+from baselines.runner import run_case
+from baselines.suites import DEFAULT_CONFIG_DIR, SuiteError, available_suites, load_suite
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="tt-eval", description=__doc__.split("\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--suite", default="planar",
+                   help="suite name: a YAML file in --config-dir (default: planar); 'all' runs every suite")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: results/SUITE; with --suite all, OUT/SUITE per suite)")
+    p.add_argument("--cases", nargs="*", default=None, help="run only these cases")
+    p.add_argument("--config-dir", type=Path, default=DEFAULT_CONFIG_DIR, help="where suite YAML files live")
+    p.add_argument("--episode-length", type=float, default=None, help="override every case's episode length (s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--list", action="store_true", help="list the suites and exit")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.list:
+        print("\n".join(available_suites(args.config_dir)))
+        return 0
+    names = available_suites(args.config_dir) if args.suite == "all" else [args.suite]
+    try:
+        suites = [load_suite(name, args.config_dir) for name in names]
+        selections = [s.select(args.cases) for s in suites] if args.suite != "all" or not args.cases else None
+    except SuiteError as exc:
+        print(f"tt-eval: {exc}", file=sys.stderr)
+        return 2
+    if selections is None:
+        print("tt-eval: --cases needs a single --suite", file=sys.stderr)
+        return 2
+    overrides = {} if args.episode_length is None else {"episode_length": args.episode_length}
+    for suite, cases in zip(suites, selections, strict=True):
+        if args.suite == "all":
+            out = (args.out or Path("results")) / suite.name
+        else:
+            out = args.out or Path("results") / suite.name
+        run_suite(suite, cases, out, seed=args.seed, overrides=overrides, plots=not args.no_plots)
+        print((out / "results.md").read_text())
+    return 0
+
+
+def run_suite(suite, cases, out: Path, *, seed: int, overrides: dict, plots: bool) -> list[dict]:
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    extra: dict = {}
+    bar = tqdm(cases, desc=f"tt-eval {suite.name}", unit="case")
+    for case in bar:
+        bar.set_postfix_str(case.case)
+        res = run_case(suite, case, seed=seed, overrides=overrides, time_laws=not extra)
+        rows.append(res.row)
+        if plots:
+            plot_case(out / f"{case.case}.png", f"{suite.name} case {case.case}: {case.description}", res.log, res.meta)
+        if res.cost_us and "controller_cost_us" not in extra:
+            extra = cost_section(res.cost_us)
+        # Rewrite after every case so an interrupted run keeps what it finished.
+        write_reports(out, suite.name, rows, suite.pairs, extra)
+    return rows
+
+
+def cost_section(cost_us: dict[str, float]) -> dict:
+    """The controller-cost block of the reports: microseconds per control step of each law alone."""
+    base = min(cost_us.values())
+    table = ["| law | µs per control step | relative to the cheapest |", "|---|---|---|"]
+    table += [f"| {name} | {us:.2f} | {us / base:.2f} |" for name, us in cost_us.items()]
+    note = ("Each law alone, timed on the same state in this process, best of 5 x 2000 calls "
+            "(numpy; includes every solve or inversion the law needs).")
+    return {"controller_cost_us": cost_us, "markdown_sections": {"Controller cost": "\n".join(table) + "\n\n" + note}}
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,82 @@
+"""Run one case of a suite: build the env, roll the policy out, summarise the episode."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import tt_envs  # noqa: F401  (registers the env ids)
+from baselines.policies import NominalPolicy
+from baselines.suites import Case, Suite
+
+#: The window the paper's steady-state checks use (after the initial transient).
+STEADY_FROM = 2.0
+CONTACT_FROM = 1.0
+
+
+@dataclass
+class CaseResult:
+    row: dict[str, Any]
+    log: dict[str, np.ndarray]
+    meta: dict[str, Any]
+    cost_us: dict[str, float]
+
+
+def rollout(env: gym.Env, policy: Any, seed: int | None = 0) -> tuple[float, dict[str, Any], int]:
+    """One episode; returns (return, last info, number of agent steps)."""
+    obs, info = env.reset(seed=seed)
+    total, steps = 0.0, 0
+    while True:
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += float(reward)
+        steps += 1
+        if terminated or truncated:
+            return total, info, steps
+
+
+def run_case(suite: Suite, case: Case, *, seed: int = 0, overrides: dict[str, Any] | None = None,
+             time_laws: bool = True) -> CaseResult:
+    """Roll the nominal controller out on one case; with ``time_laws``, also time HC and TT alone
+    on the episode's final state (see ``TargetTrackEnv.controller_cost``)."""
+    kwargs = {**case.kwargs, **(overrides or {})}
+    env = gym.make(suite.env_id, controller=case.controller, **kwargs)
+    try:
+        policy = NominalPolicy(env.action_space)
+        t0 = time.perf_counter()
+        ret, info, steps = rollout(env, policy, seed=seed)
+        wall = time.perf_counter() - t0
+        base = env.unwrapped
+        log = base.episode_log()
+        metrics = base.episode_metrics()
+        t = log["t"]
+        t_end = float(t[-1]) if t.size else 0.0
+        steady = (t >= STEADY_FROM) & (t <= min(12.0, t_end) + 1e-9)
+        after = t >= CONTACT_FROM
+        fn = log["normal_force"]
+        force_axis = int(np.argmax(np.abs(base.desired_force)))
+        steady_f = log["f"][steady, force_axis]
+        row: dict[str, Any] = {
+            "suite": suite.name, "case": case.case, "env_id": suite.env_id, "controller": case.controller,
+            "source": case.source, "description": case.description, "kwargs": kwargs,
+            "diverged": bool(info.get("diverged", False)), "return": ret, "agent_steps": steps,
+            "episode_length": t_end + base.dt_physics if t.size else 0.0,
+            **{k: v for k, v in metrics.items() if k not in ("diverged",)},
+            "contact_held_after_1s": bool(fn[after].size and (fn[after] > 0).all()),
+            "min_normal_force_after_1s": float(fn[after].min()) if fn[after].size else math.nan,
+            "mean_force_2_12": float(steady_f.mean()) if steady_f.size else math.nan,
+            "paper_force": case.paper.get("force"), "paper_position": case.paper.get("position"),
+            "wall_time_s": wall,
+        }
+        meta = {"axis_names": list(base.axis_names), "delta": base.delta.tolist(),
+                "force_axis": force_axis, "trajectory_axis": int(base.trajectory.axis),
+                "desired_force": base.desired_force.tolist()}
+        cost = base.controller_cost() if time_laws and not row["diverged"] else {}
+        return CaseResult(row=row, log=log, meta=meta, cost_us=cost)
+    finally:
+        env.close()

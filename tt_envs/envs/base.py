@@ -1,0 +1,416 @@
+"""The step loop shared by every robot: controller + penalty contact + MuJoCo at 1 kHz.
+
+A robot module subclasses :class:`TargetTrackEnv`, builds its model, surface, trajectory and law, and
+implements three small hooks that the inner loop calls every physics step:
+
+* :meth:`_sense` fills the task pose ``_x``, task velocity ``_v``, Jacobian ``_J`` (or inverse
+  Jacobian for parallel robots), gravity torques ``_g`` and the tool point's world position and
+  velocity ``_tool_pos`` / ``_tool_vel``;
+* :meth:`_pose_error` writes ``X^d - X^a`` (angles wrapped, rotations as rotation vectors);
+* :meth:`_task_wrench` maps the world contact force at the tool point to the task wrench ``F``.
+
+The inner loop (``_physics_step``) allocates nothing: every quantity lives in a buffer made once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from tt_envs.control.laws import _Law
+from tt_envs.metrics import error_summary, masked_norms
+from tt_envs.tasks.disturbances import SinusoidalForce
+from tt_envs.tasks.surfaces import PenaltyContact, Plane
+from tt_envs.tasks.trajectories import AxisTrajectory
+
+ACTION_MODES = ("gains",)
+
+
+def check_choice(name: str, value: Any, allowed: Sequence[Any]) -> None:
+    """Raise a ValueError naming the keyword, the bad value and the allowed ones."""
+    if value not in allowed:
+        raise ValueError(f"{name}={value!r} is not allowed; choose one of {list(allowed)}")
+
+
+def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as float if finite and > 0 (or >= 0); otherwise raise naming it."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r} must be a number") from None
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        raise ValueError(f"{name}={value!r} must be finite and {'>= 0' if allow_zero else '> 0'}")
+    return v
+
+
+def reject_unknown(cls_name: str, unknown: Mapping[str, Any], allowed: Sequence[str]) -> None:
+    if unknown:
+        raise TypeError(f"{cls_name} got unknown keyword(s) {sorted(unknown)}; allowed keywords: {sorted(allowed)}")
+
+
+class TargetTrackEnv(gym.Env):
+    """Base class; see the robot modules for the user-facing documentation."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+
+    #: Task axis names, e.g. ``("x", "y", "theta")``; set by the subclass.
+    axis_names: tuple[str, ...] = ()
+
+    def __init__(
+        self,
+        *,
+        model: mujoco.MjModel,
+        delta: np.ndarray,
+        law: _Law,
+        nominal_gains: Mapping[str, float],
+        action_gains: Sequence[str],
+        trajectory: AxisTrajectory,
+        desired_force: np.ndarray,
+        surface: Plane,
+        contact: PenaltyContact,
+        tool_body: int,
+        disturbance: SinusoidalForce | None,
+        disturbance_body: int,
+        q_start: np.ndarray,
+        episode_length: float,
+        agent_dt: float,
+        gain_decades: float,
+        position_weight: float,
+        force_weight: float,
+        position_scale: float,
+        force_scale: float,
+        divergence_penalty: float,
+        max_joint_speed: float,
+        render_mode: str | None,
+        camera: Mapping[str, Any] | None = None,
+    ):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.dt_physics = float(model.opt.timestep)
+        self.delta = np.asarray(delta, dtype=float)
+        self.force_mask = 1.0 - self.delta
+        self.n_task = self.delta.size
+        self.n_u = model.nu
+        self.law = law
+        self.nominal_gains = {k: float(nominal_gains[k]) for k in law.gain_names}
+        bad = [g for g in action_gains if g not in self.nominal_gains]
+        if bad:
+            raise ValueError(f"action gains {bad} are not gains of {law.name}: {list(law.gain_names)}")
+        self.action_gains = tuple(action_gains)
+        self.trajectory = trajectory
+        self.desired_force = np.asarray(desired_force, dtype=float)
+        self.surface = surface
+        self.contact = contact
+        self.tool_body = tool_body
+        self.disturbance = disturbance
+        self.disturbance_body = disturbance_body
+        self._q_start = np.array(q_start, dtype=float)  # a copy: init_qpos is never edited in place
+
+        self.episode_length = check_positive("episode_length", episode_length)
+        agent_dt = check_positive("agent_dt", agent_dt)
+        self.frame_skip = int(round(agent_dt / self.dt_physics))
+        if self.frame_skip < 1 or abs(self.frame_skip * self.dt_physics - agent_dt) > 1e-9:
+            raise ValueError(f"agent_dt={agent_dt!r} must be a whole multiple of the physics step {self.dt_physics}")
+        self.n_physics = int(round(self.episode_length / self.dt_physics))
+        self.frame_skip = min(self.frame_skip, self.n_physics)
+        self.agent_dt = self.frame_skip * self.dt_physics
+        self.metadata = {**self.metadata, "render_fps": max(1, int(round(1.0 / self.agent_dt)))}
+        self.gain_decades = check_positive("gain_decades", gain_decades)
+        self.position_weight = check_positive("position_weight", position_weight, allow_zero=True)
+        self.force_weight = check_positive("force_weight", force_weight, allow_zero=True)
+        self.position_scale = check_positive("position_scale", position_scale)
+        self.force_scale = check_positive("force_scale", force_scale)
+        self.divergence_penalty = check_positive("divergence_penalty", divergence_penalty, allow_zero=True)
+        self.max_joint_speed = check_positive("max_joint_speed", max_joint_speed)
+        if render_mode is not None:
+            check_choice("render_mode", render_mode, self.metadata["render_modes"])
+        self.render_mode = render_mode
+        self._camera = dict(camera or {})
+        self._renderer = None
+
+        n, nu, N = self.n_task, self.n_u, self.n_physics
+        # Hot-path buffers.
+        self._x, self._v, self._x_d, self._v_d = (np.zeros(n) for _ in range(4))
+        self._X_e, self._V_e, self._F, self._F_e = (np.zeros(n) for _ in range(4))
+        self._J = np.zeros((n, nu))
+        self._g = np.zeros(nu)
+        self._tool_pos, self._tool_vel, self._normal = np.zeros(3), np.zeros(3), np.zeros(3)
+        self._v_t, self._f_world, self._f_on_tool, self._f_dist = (np.zeros(3) for _ in range(4))
+        self._zero3 = np.zeros(3)
+        # Per-physics-step episode log (also the data behind metrics and plots).
+        self._log = {
+            "t": np.zeros(N), "x": np.zeros((N, n)), "x_des": np.zeros((N, n)), "f": np.zeros((N, n)),
+            "f_des": np.zeros((N, n)), "X_e": np.zeros((N, n)), "F_e": np.zeros((N, n)),
+            "tau": np.zeros((N, nu)), "normal_force": np.zeros(N), "depth": np.zeros(N),
+        }
+        self._k = 0
+        self._diverged = False
+        self._gain_log10 = np.zeros(len(self.action_gains))
+
+        k_act = len(self.action_gains)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(k_act,), dtype=np.float32)
+        self._obs_layout = self._observation_layout()
+        n_obs = sum(size for _, size, _ in self._obs_layout)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
+        self._obs = np.zeros(n_obs)
+
+    # ------------------------------------------------------------------ hooks
+    def _sense(self) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+        np.subtract(x_d, x, out=out)
+
+    def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    # ------------------------------------------------------------ observation
+    def _observation_layout(self) -> list[tuple[str, int, str]]:
+        """(name, size, meaning) of each observation block, in order; the docstrings' table."""
+        n, nq = self.n_task, self.model.nq
+        return [
+            ("X_e", n, "pose error S (X^d - X^a), zero in force directions"),
+            ("V_e", n, "velocity error S (V^d - V^a)"),
+            ("F_e", n, "force error (I - S)(F^d - F^a), zero in position directions (N)"),
+            ("x", n, "actual task pose X^a"),
+            ("x_des", n, "desired task pose X^d (equals X^a in force directions)"),
+            ("f", n, "measured wrench the tool exerts on the surface (N)"),
+            ("f_des", n, "desired wrench F^d (equals F^a in position directions)"),
+            ("qpos", nq, "joint positions"),
+            ("qvel", self.model.nv, "joint velocities"),
+            ("phase", 3, "sin, cos of the trajectory phase; elapsed fraction t / episode_length"),
+            ("gains", len(self.action_gains), "current log10(K / K0) of each action gain (= action * gain_decades)"),
+        ]
+
+    def _fill_observation(self) -> np.ndarray:
+        k = max(self._k - 1, 0)
+        log, d = self._log, self.data
+        t = d.time
+        ph = self.trajectory.phase_angle(t)
+        parts = (self._X_e, self._V_e, self._F_e, log["x"][k], log["x_des"][k], log["f"][k], log["f_des"][k],
+                 d.qpos, d.qvel, (math.sin(ph), math.cos(ph), t / self.episode_length), self._gain_log10)
+        i = 0
+        for p in parts:
+            m = len(p)
+            self._obs[i:i + m] = p
+            i += m
+        obs = self._obs.astype(np.float32)
+        if not np.isfinite(obs).all():
+            np.nan_to_num(obs, copy=False, nan=0.0, posinf=1e6, neginf=-1e6)
+        return obs
+
+    # --------------------------------------------------------------- the loop
+    def _refresh_task_state(self) -> None:
+        """Sense and compute desired values and errors at the current state (no contact force yet)."""
+        self._sense()
+        self.trajectory(self.data.time, self._x_d, self._v_d)
+        self._pose_error(self._x_d, self._x, self._X_e)
+        self._X_e *= self.delta
+        np.subtract(self._v_d, self._v, out=self._V_e)
+        self._V_e *= self.delta
+
+    def _physics_step(self) -> None:
+        m, d, k, log = self.model, self.data, self._k, self._log
+        mujoco.mj_step1(m, d)  # positions and velocities of this instant; forces still to be set
+        self._refresh_task_state()
+        depth, rate = self.surface.query(self._tool_pos, self._tool_vel, self._normal)
+        n = self._normal
+        np.multiply(n, n @ self._tool_vel, out=self._v_t)
+        np.subtract(self._tool_vel, self._v_t, out=self._v_t)
+        fn = self.contact.force(depth, rate, n, self._v_t, self._f_world)
+        self._task_wrench(self._f_world, self._F)
+        np.subtract(self.desired_force, self._F, out=self._F_e)
+        self._F_e *= self.force_mask
+
+        tau = self.law(self._J, self._X_e, self._V_e, self._F_e, self.desired_force, self._g, self.dt_physics)
+        d.ctrl[:] = tau
+        d.qfrc_applied[:] = 0.0
+        if fn > 0.0:
+            np.negative(self._f_world, out=self._f_on_tool)
+            mujoco.mj_applyFT(m, d, self._f_on_tool, self._zero3, self._tool_pos, self.tool_body, d.qfrc_applied)
+        if self.disturbance is not None:
+            self.disturbance(d.time, self._f_dist)
+            mujoco.mj_applyFT(m, d, self._f_dist, self._zero3, d.xipos[self.disturbance_body],
+                              self.disturbance_body, d.qfrc_applied)
+
+        log["t"][k] = d.time
+        log["x"][k] = self._x
+        # In an uncontrolled direction the desired value is the actual one (paper: z^d = z^a).
+        xd = log["x_des"][k]
+        np.multiply(self._x_d, self.delta, out=xd)
+        xd += self.force_mask * self._x
+        log["f"][k] = self._F
+        fd = log["f_des"][k]
+        np.multiply(self.desired_force, self.force_mask, out=fd)
+        fd += self.delta * self._F
+        log["X_e"][k] = self._X_e
+        log["F_e"][k] = self._F_e
+        log["tau"][k] = d.ctrl
+        log["normal_force"][k] = fn
+        log["depth"][k] = depth
+        self._k = k + 1
+        mujoco.mj_step2(m, d)
+
+    def _check_diverged(self) -> bool:
+        d = self.data
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
+            return True
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            return True
+        return bool(np.abs(d.qvel).max(initial=0.0) > self.max_joint_speed)
+
+    # ------------------------------------------------------------- gym API
+    def _apply_action(self, action: np.ndarray) -> None:
+        np.multiply(action, self.gain_decades, out=self._gain_log10)
+        self.law.set_gains({name: self.nominal_gains[name] * 10.0 ** self._gain_log10[i]
+                            for i, name in enumerate(self.action_gains)})
+
+    def _validate_action(self, action: Any) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action has shape {a.shape}, expected {self.action_space.shape} "
+                             f"(one entry per gain {list(self.action_gains)})")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action contains non-finite values: {a!r}")
+        # Values outside [-1, 1] are clipped, as SB3 does for Box actions.
+        return np.clip(a, -1.0, 1.0)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(f"reset options {sorted(options)} are not supported by this environment")
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = self._q_start
+        mujoco.mj_forward(m, d)
+        self.law.set_gains(self.nominal_gains)
+        self.law.reset()
+        self._gain_log10[:] = 0.0
+        self._k = 0
+        self._diverged = False
+        self._refresh_task_state()
+        self._F[:] = 0.0
+        np.subtract(self.desired_force, self._F, out=self._F_e)
+        self._F_e *= self.force_mask
+        for arr in self._log.values():
+            arr[:] = 0.0
+        self._log["x"][0] = self._x
+        self._log["x_des"][0] = self.delta * self._x_d + self.force_mask * self._x
+        self._log["f_des"][0] = self.force_mask * self.desired_force
+        if self.render_mode == "human":
+            self.render()
+        return self._fill_observation(), self._info(k0=0, r_pos=0.0, r_force=0.0)
+
+    def step(self, action):
+        a = self._validate_action(action)
+        if self._k >= self.n_physics:
+            raise RuntimeError("step() called after the episode ended; call reset()")
+        self._apply_action(a)
+        k0 = self._k
+        k1 = min(k0 + self.frame_skip, self.n_physics)
+        with np.errstate(all="ignore"):
+            while self._k < k1:
+                self._physics_step()
+        diverged = self._check_diverged()
+        if diverged:
+            self._diverged = True
+            r_pos, r_force = 0.0, 0.0
+            reward = -self.divergence_penalty
+        else:
+            dt = self.dt_physics
+            e_pos = float(masked_norms(self._log["X_e"][k0:k1], self.delta).sum())
+            e_force = float(masked_norms(self._log["F_e"][k0:k1], self.force_mask).sum())
+            r_pos = -self.position_weight * dt * e_pos / self.position_scale
+            r_force = -self.force_weight * dt * e_force / self.force_scale
+            reward = r_pos + r_force
+        terminated = diverged
+        truncated = (not diverged) and self._k >= self.n_physics
+        info = self._info(k0=k0, r_pos=r_pos, r_force=r_force)
+        if terminated or truncated:
+            info["episode_metrics"] = self.episode_metrics()
+        if self.render_mode == "human":
+            self.render()
+        return self._fill_observation(), float(reward), terminated, truncated, info
+
+    def _info(self, *, k0: int, r_pos: float, r_force: float) -> dict[str, Any]:
+        k = max(self._k - 1, 0)
+        log = self._log
+        contact = log["normal_force"][k0:self._k] > 0.0
+        return {
+            "time": float(self.data.time),
+            "x": log["x"][k].copy(), "x_des": log["x_des"][k].copy(),
+            "f": log["f"][k].copy(), "f_des": log["f_des"][k].copy(),
+            "selection": self.delta.copy(),
+            "gains": dict(self.law.gains),
+            "reward_position": r_pos, "reward_force": r_force,
+            "in_contact": bool(contact.all()) if contact.size else False,
+            "contact_fraction": float(contact.mean()) if contact.size else 0.0,
+            "diverged": self._diverged,
+        }
+
+    # --------------------------------------------------------- episode data
+    def episode_log(self) -> dict[str, np.ndarray]:
+        """Copies of the per-physics-step log so far: ``t, x, x_des, f, f_des, X_e, F_e, tau, ...``."""
+        return {k: v[: self._k].copy() for k, v in self._log.items()}
+
+    def episode_metrics(self, t_from: float = 0.0, t_to: float = math.inf) -> dict[str, float]:
+        """Paper error functions (:func:`tt_envs.metrics.error_summary`) over ``[t_from, t_to]``."""
+        t = self._log["t"][: self._k]
+        sel = (t >= t_from - 1e-12) & (t <= t_to + 1e-12)
+        out = error_summary(self._log["X_e"][: self._k][sel], self._log["F_e"][: self._k][sel],
+                            self.delta, self.dt_physics, self.axis_names)
+        fn = self._log["normal_force"][: self._k][sel]
+        out["contact_fraction"] = float((fn > 0).mean()) if fn.size else 0.0
+        out["diverged"] = float(self._diverged)
+        return out
+
+    # ------------------------------------------------------ controller cost
+    def _cost_laws(self) -> dict[str, Any]:
+        """Label -> zero-argument callable computing one control step from the current buffers.
+
+        Each robot returns one entry per law the paper compares (HC and TT), built with that law's
+        nominal gains and including every matrix operation the law needs (a solve, an inversion).
+        """
+        return {}
+
+    def controller_cost(self, n_calls: int = 2000, repeats: int = 5) -> dict[str, float]:
+        """Mean wall-clock microseconds per control step of each law alone (best of ``repeats``).
+
+        Times the laws of :meth:`_cost_laws` on the current state, in this process, one after the
+        other, so their ratio is meaningful even on a noisy machine.
+        """
+        import time
+
+        out: dict[str, float] = {}
+        for label, fn in self._cost_laws().items():
+            best = math.inf
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                for _ in range(n_calls):
+                    fn()
+                best = min(best, (time.perf_counter() - t0) / n_calls)
+            out[label] = best * 1e6
+        return out
+
+    # -------------------------------------------------------------- render
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self._renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            self._renderer = MujocoRenderer(self.model, self.data, default_cam_config=self._camera,
+                                            width=640, height=480)
+        return self._renderer.render(self.render_mode)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

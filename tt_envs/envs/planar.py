@@ -1,0 +1,314 @@
+"""``TargetTrack-Planar-v0``: a planar 3-link arm presses a wall while its hand slides along it."""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium.utils import EzPickle
+
+from tt_envs.control.laws import HybridControl, TargetTrackingSerial
+from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive, reject_unknown
+from tt_envs.robots.planar import PlanarArm
+from tt_envs.tasks.disturbances import SinusoidalForce
+from tt_envs.tasks.surfaces import PenaltyContact, Plane, RampPlane
+from tt_envs.tasks.trajectories import AxisTrajectory, ConstantSpeedStroke, Sinusoid
+
+#: Where the hand starts: on the wall face, at the bottom of its stroke.
+WALL_X = 0.8
+Y0 = -0.2
+
+#: ``delta`` (1 = position, 0 = force) of each controller keyword, over ``[x, y, theta]``.
+SELECTIONS = {
+    "target_tracking": (0.0, 1.0, 1.0),
+    "hybrid": (0.0, 1.0, 1.0),
+    "position": (1.0, 1.0, 1.0),
+    "force": (0.0, 0.0, 0.0),
+}
+
+#: Nominal gains (the paper gives none for its planar arm; chosen here, see the README).
+#: As in the paper, the force loop of HC and TT is the same: Kp_TT = Kp_HC c1, Ki_TT = Ki_HC c2.
+NOMINAL_GAINS: dict[str, dict[str, float]] = {
+    "hybrid": {"kp": 200.0, "ki": 50.0, "kd": 10.0, "c1": 0.025, "c2": 0.4},
+    "target_tracking": {"kp": 5.0, "ki": 20.0, "kd": 0.01, "c1": 2000.0, "c2": 10.0},
+}
+NOMINAL_GAINS["position"] = dict(NOMINAL_GAINS["hybrid"])
+NOMINAL_GAINS["force"] = dict(NOMINAL_GAINS["hybrid"])
+#: The gains an action addresses per controller (the others have no effect under that S).
+ACTION_GAINS = {
+    "hybrid": ("kp", "ki", "kd", "c1", "c2"),
+    "target_tracking": ("kp", "ki", "kd", "c1", "c2"),
+    "position": ("kp", "ki", "kd"),
+    "force": ("c1", "c2"),
+}
+#: TT's virtual spring on theta, relative to x and y (the paper's C_A, see TargetTrackingSerial).
+TT_AXIS_WEIGHTS = (1.0, 1.0, 0.1)
+TORQUE_LIMIT = 150.0
+
+
+class PlanarWallEnv(TargetTrackEnv, EzPickle):
+    r"""Planar 3-link arm pressing a wall (the paper's 2-D case study, Tables 1-3, Fig. 4).
+
+    The arm (links 0.6, 0.5, 0.15 m; 2.0, 1.5, 0.5 kg; torque motors +-150 N m) moves in the
+    vertical x-y plane with gravity along -y and the same gravity compensation ``g(q)`` for every
+    controller. A wall at ``x = 0.8`` (inward normal +x) is a penalty contact. The hand starts on
+    the wall at ``y0 = -0.2`` with angle ``hand_angle`` and must press it with ``desired_force``
+    along +x while ``y`` follows the trajectory and ``theta`` holds ``hand_angle``. Task vector
+    ``[x, y, theta]``; selection ``S = diag(0, 1, 1)`` (x force-controlled) for HC and TT.
+
+    The inner controller runs every physics step (``physics_dt``, 1 ms); the agent acts every
+    ``agent_dt`` (20 ms).
+
+    ## Action Space
+    ``Box(-1, 1, (k,), float32)``, one entry per gain of the chosen controller (``env.unwrapped.
+    action_gains``): hybrid and target_tracking ``[kp, ki, kd, c1, c2]``, position ``[kp, ki, kd]``,
+    force ``[c1, c2]`` (the force loop's gains are ``kp c1`` and ``ki c2``). Gains for the agent step
+    are ``K = K0 * 10 ** (a * gain_decades)``: ``a = 0`` is exactly the nominal controller.
+    Non-finite actions or a wrong shape raise ``ValueError``; values outside [-1, 1] are clipped.
+
+    ## Observation Space
+    ``Box(-inf, inf, (36 + k,), float32)``; blocks in order (``env.unwrapped.observation_layout``):
+
+    | block | size | meaning |
+    |---|---|---|
+    | X_e | 3 | pose error ``S (X^d - X^a)`` (m, m, rad), zero in force directions |
+    | V_e | 3 | velocity error ``S (V^d - V^a)`` |
+    | F_e | 3 | force error ``(I - S)(F^d - F^a)`` (N), zero in position directions |
+    | x | 3 | actual pose ``[x, y, theta]`` of the tool point |
+    | x_des | 3 | desired pose (equals actual in force directions) |
+    | f | 3 | measured wrench the tool exerts on the wall ``[F_x, F_y, M_z]`` (N, N m) |
+    | f_des | 3 | desired wrench (equals measured in position directions) |
+    | qpos | 3 | joint angles (rad) |
+    | qvel | 3 | joint rates (rad/s) |
+    | phase | 3 | ``sin``, ``cos`` of the trajectory phase; ``t / episode_length`` |
+    | gains | k | current ``log10(K / K0)`` of each action gain |
+
+    ## Rewards
+    Per agent step, summed over its physics steps ``k`` (``dt = physics_dt``)::
+
+        reward_position = -position_weight * sum_k dt ||S X_e(t_k)|| / position_scale
+        reward_force    = -force_weight    * sum_k dt ||(I-S) F_e(t_k)|| / force_scale
+        reward = reward_position + reward_force
+
+    so the episode return is exactly minus the weighted error integral. Both terms are in ``info``.
+
+    ## Episode End
+    Truncated at ``episode_length``. Terminated if the simulation diverges (MuJoCo's bad-qacc
+    warning, a non-finite state or a joint faster than ``max_joint_speed``): the step's reward is
+    ``-divergence_penalty`` and ``info["diverged"]`` is True.
+
+    ## Info
+    ``time``, ``x``, ``x_des``, ``f``, ``f_des`` (at the last physics step), ``selection`` (delta),
+    ``gains``, ``reward_position``, ``reward_force``, ``in_contact``, ``contact_fraction``,
+    ``diverged``; at the episode's end also ``episode_metrics`` (paper error functions).
+
+    ## Arguments
+    | keyword | default | meaning |
+    |---|---|---|
+    | controller | ``"target_tracking"`` | also ``"hybrid"``, ``"position"`` (HC, S = I), ``"force"`` (HC, S = 0) |
+    | gains | ``None`` | dict overriding nominal gains (names as in ``NOMINAL_GAINS``) |
+    | surface | ``"flat"`` | ``"flat"`` or ``"ramp"`` (position disturbance) |
+    | ramp_height | 0.01 | m, toward the arm |
+    | ramp_start | 0.15 | m along y above ``y0`` where the ramp begins |
+    | ramp_length | 0.05 | m, length of each slope |
+    | ramp_top | 0.05 | m, length of the plateau |
+    | disturbance | ``"none"`` | ``"none"`` or ``"force"``: ``A sin(2 pi f t)`` along +x on link 3 |
+    | disturbance_amplitude | 5.0 | N |
+    | disturbance_frequency | 1.0 | Hz |
+    | hand_angle | 0.0 | rad, desired ``theta`` from the wall normal; the paper uses 0 and pi/3 |
+    | desired_force | 10.0 | N along the wall's inward normal |
+    | trajectory | ``"sinusoid"`` | ``y0 + A(1 + sin(2 pi t / T - pi/2))`` until ``hold_after``, then held; or |
+    |  |  | ``"constant_velocity"``: back-and-forth stroke of ``stroke_travel`` at ``stroke_speed`` |
+    | trajectory_amplitude | 0.2 | m (A) |
+    | trajectory_period | 8.0 | s (T); the paper's ``pi t / 4`` |
+    | hold_after | 12.0 | s |
+    | stroke_speed | 0.4 | m/s |
+    | stroke_travel | 0.4 | m |
+    | wall_stiffness | 1.0e4 | N/m |
+    | wall_damping | 30.0 | N s/m |
+    | friction | 0.0 | Coulomb coefficient |
+    | episode_length | 15.0 | s |
+    | physics_dt | 0.001 | s |
+    | agent_dt | 0.02 | s, a whole multiple of ``physics_dt``; ``episode_length`` gives one decision per episode |
+    | action_mode | ``"gains"`` | only ``"gains"`` so far |
+    | gain_decades | 1.0 | decades of gain per unit action |
+    | position_weight, force_weight | 1.0, 1.0 | reward weights |
+    | position_scale | 0.01 | m (and rad) that count as one unit of position error |
+    | force_scale | ``None`` | N that count as one unit of force error; ``None``: ``desired_force`` |
+    | divergence_penalty | 100.0 | reward of the step on which the simulation diverged |
+    | max_joint_speed | 100.0 | rad/s above which the simulation counts as diverged |
+    | render_mode | ``None`` | ``"human"`` or ``"rgb_array"`` |
+    """
+
+    axis_names = ("x", "y", "theta")
+
+    def __init__(
+        self,
+        controller: str = "target_tracking",
+        gains: dict[str, float] | None = None,
+        surface: str = "flat",
+        ramp_height: float = 0.01,
+        ramp_start: float = 0.15,
+        ramp_length: float = 0.05,
+        ramp_top: float = 0.05,
+        disturbance: str = "none",
+        disturbance_amplitude: float = 5.0,
+        disturbance_frequency: float = 1.0,
+        hand_angle: float = 0.0,
+        desired_force: float = 10.0,
+        trajectory: str = "sinusoid",
+        trajectory_amplitude: float = 0.2,
+        trajectory_period: float = 8.0,
+        hold_after: float = 12.0,
+        stroke_speed: float = 0.4,
+        stroke_travel: float = 0.4,
+        wall_stiffness: float = 1.0e4,
+        wall_damping: float = 30.0,
+        friction: float = 0.0,
+        episode_length: float = 15.0,
+        physics_dt: float = 0.001,
+        agent_dt: float = 0.02,
+        action_mode: str = "gains",
+        gain_decades: float = 1.0,
+        position_weight: float = 1.0,
+        force_weight: float = 1.0,
+        position_scale: float = 0.01,
+        force_scale: float | None = None,
+        divergence_penalty: float = 100.0,
+        max_joint_speed: float = 100.0,
+        render_mode: str | None = None,
+        **unknown: Any,
+    ):
+        reject_unknown(type(self).__name__, unknown, list(self._keywords()))
+        kwargs = {k: v for k, v in locals().items() if k in self._keywords()}
+        EzPickle.__init__(self, **kwargs)
+        check_choice("controller", controller, list(SELECTIONS))
+        check_choice("surface", surface, ["flat", "ramp"])
+        check_choice("disturbance", disturbance, ["none", "force"])
+        check_choice("trajectory", trajectory, ["sinusoid", "constant_velocity"])
+        check_choice("action_mode", action_mode, ["gains"])
+        if not (isinstance(hand_angle, (int, float)) and abs(hand_angle) < math.pi / 2):
+            raise ValueError(f"hand_angle={hand_angle!r} must be a number in (-pi/2, pi/2) rad")
+        desired_force = check_positive("desired_force", desired_force)
+        physics_dt = check_positive("physics_dt", physics_dt)
+        if physics_dt > 0.005:
+            raise ValueError(f"physics_dt={physics_dt!r} is too coarse for the 1 kHz inner loop; use <= 0.005 s")
+
+        self.arm = PlanarArm()
+        self.controller = controller
+        self.hand_angle = float(hand_angle)
+        delta = np.array(SELECTIONS[controller])
+
+        nominal = dict(NOMINAL_GAINS[controller])
+        if gains is not None:
+            if not isinstance(gains, dict):
+                raise ValueError(f"gains={gains!r} must be a dict of gain name -> value")
+            bad = set(gains) - set(nominal)
+            if bad:
+                raise ValueError(f"unknown gain(s) {sorted(bad)}; allowed: {sorted(nominal)}")
+            nominal.update({k: float(v) for k, v in gains.items()})
+        if controller == "target_tracking":
+            law = TargetTrackingSerial(delta, nominal, windup_limit=5.0 * desired_force,
+                                       axis_weights=TT_AXIS_WEIGHTS)
+        else:
+            law = HybridControl(delta, nominal, windup_limit=TORQUE_LIMIT)
+        self.action_gains = ACTION_GAINS[controller]
+
+        if trajectory == "sinusoid":
+            profile = Sinusoid(amplitude=float(trajectory_amplitude),
+                               omega=2 * math.pi / check_positive("trajectory_period", trajectory_period),
+                               phase=-math.pi / 2, hold_after=check_positive("hold_after", hold_after, allow_zero=True))
+        else:
+            profile = ConstantSpeedStroke(speed=float(stroke_speed), travel=float(stroke_travel))
+        base = np.array([WALL_X, Y0, self.hand_angle])
+        traj = AxisTrajectory(base, axis=1, profile=profile)
+
+        wall_point, normal = np.array([WALL_X, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
+        if surface == "flat":
+            surf = Plane(wall_point, normal)
+        else:
+            surf = RampPlane(wall_point, normal, tangent=np.array([0.0, 1.0, 0.0]), start=Y0 + float(ramp_start),
+                             length=float(ramp_length), top=float(ramp_top), height=float(ramp_height))
+        contact = PenaltyContact(stiffness=check_positive("wall_stiffness", wall_stiffness),
+                                 damping=check_positive("wall_damping", wall_damping, allow_zero=True),
+                                 friction=check_positive("friction", friction, allow_zero=True))
+        dist = None
+        if disturbance == "force":
+            dist = SinusoidalForce(amplitude=float(disturbance_amplitude),
+                                   frequency=float(disturbance_frequency), direction=(1.0, 0.0, 0.0))
+
+        with resources.as_file(resources.files("tt_envs") / "assets" / "planar.xml") as path:
+            model = mujoco.MjModel.from_xml_path(str(path))
+        model.opt.timestep = physics_dt
+        self._place_visuals(model, surf)
+        q_start = self.arm.ik(WALL_X, Y0, self.hand_angle, elbow_up=True)
+        tool_body = model.body("link3").id
+        self._tool_site = model.site("tool").id
+
+        super().__init__(
+            model=model, delta=delta, law=law, nominal_gains=nominal, action_gains=self.action_gains,
+            trajectory=traj, desired_force=desired_force * np.array([1.0, 0.0, 0.0]), surface=surf,
+            contact=contact, tool_body=tool_body, disturbance=dist, disturbance_body=tool_body,
+            q_start=q_start, episode_length=episode_length, agent_dt=agent_dt, gain_decades=gain_decades,
+            position_weight=position_weight, force_weight=force_weight, position_scale=position_scale,
+            force_scale=desired_force if force_scale is None else force_scale,
+            divergence_penalty=divergence_penalty, max_joint_speed=max_joint_speed, render_mode=render_mode,
+            camera={"lookat": np.array([0.45, 0.0, 0.0]), "distance": 2.2, "azimuth": 90.0, "elevation": -90.0},
+        )
+
+    @classmethod
+    def _keywords(cls) -> tuple[str, ...]:
+        code = cls.__init__.__code__
+        return code.co_varnames[1:code.co_argcount + code.co_kwonlyargcount]
+
+    @staticmethod
+    def _place_visuals(model: mujoco.MjModel, surf: Plane) -> None:
+        """Move the visual wall (and ramp pieces) to where the contact law puts the surface."""
+        model.geom_pos[model.geom("wall").id] = (WALL_X + 0.01, 0.0, 0.0)
+        if not isinstance(surf, RampPlane):
+            return
+        h, L, top, s0 = surf.height_max, surf.length, surf.top, surf.start
+        slope_len = math.hypot(L, h)
+        ang = math.atan2(h, L)
+        pieces = (("ramp_up", s0 + L / 2, ang, slope_len), ("ramp_top", s0 + L + top / 2, 0.0, top),
+                  ("ramp_down", s0 + 1.5 * L + top, -ang, slope_len))
+        for name, yc, a, length in pieces:
+            gid = model.geom(name).id
+            # The box's -x face is the surface; its centre sits 2 mm behind it.
+            model.geom_size[gid] = (0.002, max(length / 2, 1e-4), 0.08)
+            model.geom_pos[gid] = (WALL_X - h / 2 + 0.002, yc, 0.0) if a else (WALL_X - h + 0.002, yc, 0.0)
+            model.geom_quat[gid] = (math.cos(a / 2), 0.0, 0.0, math.sin(a / 2))
+            model.geom_rgba[gid, 3] = 1.0
+
+    def _sense(self) -> None:
+        q, qd = self.data.qpos, self.data.qvel
+        arm = self.arm
+        arm.fk(q, self._x)
+        arm.jacobian(q, self._J)
+        arm.gravity(q, self._g)
+        np.matmul(self._J, qd, out=self._v)
+        self._tool_pos[0], self._tool_pos[1] = self._x[0], self._x[1]
+        self._tool_vel[0], self._tool_vel[1] = self._v[0], self._v[1]
+
+    def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+        out[0] = x_d[0] - x[0]
+        out[1] = x_d[1] - x[1]
+        out[2] = math.remainder(x_d[2] - x[2], 2 * math.pi)
+
+    def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
+        # A point contact at the tool point: no moment about it.
+        out[0], out[1], out[2] = f_world[0], f_world[1], 0.0
+
+    def _cost_laws(self) -> dict[str, Any]:
+        args = (self._J, self._X_e, self._V_e, self._F_e, self.desired_force, self._g, self.dt_physics)
+        hc = HybridControl(SELECTIONS["hybrid"], NOMINAL_GAINS["hybrid"], windup_limit=TORQUE_LIMIT)
+        tt = TargetTrackingSerial(SELECTIONS["target_tracking"], NOMINAL_GAINS["target_tracking"],
+                                  axis_weights=TT_AXIS_WEIGHTS)
+        return {"hybrid": lambda: hc(*args), "target_tracking": lambda: tt(*args)}
+
+    @property
+    def observation_layout(self) -> list[tuple[str, int, str]]:
+        return list(self._obs_layout)

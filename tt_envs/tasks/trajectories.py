@@ -1,0 +1,101 @@
+"""Desired-position profiles along one task axis.
+
+A profile is a scalar ``p(t)`` with rate ``pdot(t)``; :class:`AxisTrajectory` adds it to a base
+pose on one task axis, so every robot's trajectory (planar y, PUMA z, Stewart x) is the same object.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """``p = A (1 + sin(omega t + phase))`` for ``t <= hold_after``, then held at its value there.
+
+    The planar paper trajectory is ``A = 0.2``, ``omega = pi/4``, ``phase = -pi/2``, ``hold_after = 12``
+    (it starts at rest at 0 and ends at rest at 2A); the Stewart one has ``phase = 0`` and no hold.
+    """
+
+    amplitude: float = 0.2
+    omega: float = math.pi / 4
+    phase: float = -math.pi / 2
+    hold_after: float = math.inf
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "omega", "phase", "hold_after"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and not math.isnan(v)):
+                raise ValueError(f"Sinusoid {name}={v!r} must be a number")
+        if self.omega <= 0:
+            raise ValueError(f"Sinusoid omega={self.omega!r} must be > 0")
+        if self.hold_after < 0:
+            raise ValueError(f"Sinusoid hold_after={self.hold_after!r} must be >= 0")
+
+    def __call__(self, t: float) -> tuple[float, float]:
+        if t > self.hold_after:
+            return self.amplitude * (1.0 + math.sin(self.omega * self.hold_after + self.phase)), 0.0
+        arg = self.omega * t + self.phase
+        return self.amplitude * (1.0 + math.sin(arg)), self.amplitude * self.omega * math.cos(arg)
+
+    def phase_angle(self, t: float) -> float:
+        return self.omega * min(t, self.hold_after) + self.phase
+
+
+@dataclass(frozen=True)
+class ConstantSpeedStroke:
+    """Back-and-forth stroke at constant speed: 0 -> ``travel`` -> 0 ... at ``speed`` (m/s).
+
+    Our reconstruction of the paper's "constant hand velocity of 0.4 m/s" for cases 1-8 (Table 1 is
+    lost): a grinding stroke whose speed is constant and whose direction flips at the ends.
+    """
+
+    speed: float = 0.4
+    travel: float = 0.4
+
+    def __post_init__(self) -> None:
+        if not (self.speed > 0 and math.isfinite(self.speed)):
+            raise ValueError(f"ConstantSpeedStroke speed={self.speed!r} must be a finite number > 0")
+        if not (self.travel > 0 and math.isfinite(self.travel)):
+            raise ValueError(f"ConstantSpeedStroke travel={self.travel!r} must be a finite number > 0")
+
+    @property
+    def period(self) -> float:
+        return 2.0 * self.travel / self.speed
+
+    def __call__(self, t: float) -> tuple[float, float]:
+        half = self.travel / self.speed
+        tau = math.fmod(max(t, 0.0), 2.0 * half)
+        if tau < half:
+            return self.speed * tau, self.speed
+        return self.travel - self.speed * (tau - half), -self.speed
+
+    def phase_angle(self, t: float) -> float:
+        return 2.0 * math.pi * t / self.period
+
+
+class AxisTrajectory:
+    """Desired task pose ``x_d(t) = base + e_axis p(t)`` and velocity ``v_d(t) = e_axis pdot(t)``.
+
+    ``x_d`` and ``v_d`` are written into caller-owned buffers so the 1 kHz loop allocates nothing.
+    """
+
+    def __init__(self, base: np.ndarray, axis: int, profile: Sinusoid | ConstantSpeedStroke):
+        self.base = np.array(base, dtype=float)
+        if not 0 <= axis < self.base.size:
+            raise ValueError(f"trajectory axis {axis!r} outside 0..{self.base.size - 1}")
+        self.axis = axis
+        self.profile = profile
+
+    def __call__(self, t: float, x_d: np.ndarray, v_d: np.ndarray) -> None:
+        p, pdot = self.profile(t)
+        x_d[:] = self.base
+        x_d[self.axis] += p
+        v_d[:] = 0.0
+        v_d[self.axis] = pdot
+
+    def phase_angle(self, t: float) -> float:
+        return self.profile.phase_angle(t)
