@@ -70,7 +70,7 @@ def run_case(suite: Suite, case: Case, *, seed: int = 0, overrides: dict[str, An
             "contact_held_after_1s": bool(fn[after].size and (fn[after] > 0).all()),
             "min_normal_force_after_1s": float(fn[after].min()) if fn[after].size else math.nan,
             "mean_force_2_12": float(steady_f.mean()) if steady_f.size else math.nan,
-            "paper_force": case.paper.get("force"), "paper_position": case.paper.get("position"),
+            "paper": dict(case.paper),
             "wall_time_s": wall,
         }
         meta = {"axis_names": list(base.axis_names), "delta": base.delta.tolist(),

@@ -3,7 +3,9 @@
 A suite file has ``suite``, ``env_id``, optional ``defaults`` (env keywords for every case),
 optional ``pairs`` (HC/TT case pairs to compare) and ``cases``: each with ``case``, ``source``
 (``paper`` / ``reconstructed`` / ``defined``), ``controller``, ``kwargs``, ``description`` and
-``paper`` (the paper's ``force`` and ``position`` error functions, where it has them).
+``paper``: the paper's numbers keyed by our metric names (:func:`tt_envs.metrics.error_summary`),
+e.g. ``{force_sum: 2409, position_sum: 124.7}`` or per axis ``{position_sum_z: 8.4, force_sum_x: 2.4e3}``.
+The report compares every metric that any case of the suite has a paper number for.
 """
 
 from __future__ import annotations

@@ -9,8 +9,8 @@
 # x at the wall face (so they press nothing on a flat wall); force-only cases command 10 N along x
 # and zero force/moment in y and theta. The Table 3 run is the paper's own: the sinusoid
 # y = y0 + 0.2 (1 + sin(pi t / 4 - pi / 2)) for 12 s, then hold for 3 s (our choice of 3 s).
-# paper: the paper's error functions (force, position); their sample rate is unknown, so compare
-# ratios and orderings, not absolute values.
+# paper: the paper's error functions, keyed by our metric names (tt_envs.metrics.error_summary):
+# force_sum = E_F, position_sum = E_X. Their sample rate is unknown, so compare ratios and orderings.
 suite: planar
 env_id: TargetTrack-Planar-v0
 defaults:
@@ -25,40 +25,40 @@ pairs:   # (HC case, TT case) whose error ratios HC/TT the report compares with 
   - [ "table3-hc", "table3-tt" ]
 cases:
   - {case: "1", source: reconstructed, controller: position, kwargs: {},
-     description: "position control (S = I) along a flat wall", paper: {force: 0, position: 156.4}}
+     description: "position control (S = I) along a flat wall", paper: {force_sum: 0, position_sum: 156.4}}
   - {case: "1pd", source: reconstructed, controller: position, kwargs: {surface: ramp},
-     description: "position control over the ramp (position disturbance)", paper: {force: 0, position: 612.5}}
+     description: "position control over the ramp (position disturbance)", paper: {force_sum: 0, position_sum: 612.5}}
   - {case: "2", source: reconstructed, controller: force, kwargs: {},
-     description: "force control (S = 0), 10 N on a flat wall", paper: {force: 656.8, position: 0}}
+     description: "force control (S = 0), 10 N on a flat wall", paper: {force_sum: 656.8, position_sum: 0}}
   - {case: "2fd", source: reconstructed, controller: force, kwargs: {disturbance: force},
-     description: "force control with 5 N, 1 Hz force on link 3", paper: {force: 2638, position: 0}}
+     description: "force control with 5 N, 1 Hz force on link 3", paper: {force_sum: 2638, position_sum: 0}}
   - {case: "3", source: reconstructed, controller: hybrid, kwargs: {},
-     description: "HC, flat wall, hand angle 0", paper: {force: 2409, position: 124.7}}
+     description: "HC, flat wall, hand angle 0", paper: {force_sum: 2409, position_sum: 124.7}}
   - {case: "4", source: reconstructed, controller: target_tracking, kwargs: {},
-     description: "TT, flat wall, hand angle 0", paper: {force: 873.5, position: 0.3463}}
+     description: "TT, flat wall, hand angle 0", paper: {force_sum: 873.5, position_sum: 0.3463}}
   - {case: "3pd", source: reconstructed, controller: hybrid, kwargs: {surface: ramp},
-     description: "HC over the ramp (1 cm, 5 cm slopes, 5 cm top)", paper: {force: 6009, position: 151.6}}
+     description: "HC over the ramp (1 cm, 5 cm slopes, 5 cm top)", paper: {force_sum: 6009, position_sum: 151.6}}
   - {case: "4pd", source: reconstructed, controller: target_tracking, kwargs: {surface: ramp},
-     description: "TT over the ramp", paper: {force: 3856, position: 0.9487}}
+     description: "TT over the ramp", paper: {force_sum: 3856, position_sum: 0.9487}}
   - {case: "3fd", source: reconstructed, controller: hybrid, kwargs: {disturbance: force},
-     description: "HC with 5 N, 1 Hz force on link 3", paper: {force: 5157, position: 200.2}}
+     description: "HC with 5 N, 1 Hz force on link 3", paper: {force_sum: 5157, position_sum: 200.2}}
   - {case: "4fd", source: reconstructed, controller: target_tracking, kwargs: {disturbance: force},
-     description: "TT with 5 N, 1 Hz force on link 3", paper: {force: 3453, position: 0.4684}}
+     description: "TT with 5 N, 1 Hz force on link 3", paper: {force_sum: 3453, position_sum: 0.4684}}
   - {case: "5", source: reconstructed, controller: hybrid, kwargs: {hand_angle: 1.0471975511965976},
-     description: "HC, hand at pi/3 to the wall normal", paper: {force: 3665, position: 274.0}}
+     description: "HC, hand at pi/3 to the wall normal", paper: {force_sum: 3665, position_sum: 274.0}}
   - {case: "6", source: reconstructed, controller: target_tracking, kwargs: {hand_angle: 1.0471975511965976},
-     description: "TT, hand at pi/3 to the wall normal", paper: {force: 2771, position: 0.3489}}
+     description: "TT, hand at pi/3 to the wall normal", paper: {force_sum: 2771, position_sum: 0.3489}}
   - {case: "7", source: defined, controller: hybrid,
      kwargs: {hand_angle: 1.0471975511965976, surface: ramp, disturbance: force},
      description: "HC, hand at pi/3, ramp and force disturbance together (not in the text; our definition)",
-     paper: {force: 17740, position: 4795}}
+     paper: {force_sum: 17740, position_sum: 4795}}
   - {case: "8", source: defined, controller: target_tracking,
      kwargs: {hand_angle: 1.0471975511965976, surface: ramp, disturbance: force},
      description: "TT, hand at pi/3, ramp and force disturbance together (not in the text; our definition)",
-     paper: {force: 2539, position: 3.301}}
+     paper: {force_sum: 2539, position_sum: 3.301}}
   - {case: "table3-hc", source: paper, controller: hybrid,
      kwargs: {trajectory: sinusoid, episode_length: 15.0},
-     description: "Table 3 / Fig. 4: HC, sinusoid 12 s then hold, flat wall", paper: {force: 2198, position: 58.22}}
+     description: "Table 3 / Fig. 4: HC, sinusoid 12 s then hold, flat wall", paper: {force_sum: 2198, position_sum: 58.22}}
   - {case: "table3-tt", source: paper, controller: target_tracking,
      kwargs: {trajectory: sinusoid, episode_length: 15.0},
-     description: "Table 3 / Fig. 4: TT, sinusoid 12 s then hold, flat wall", paper: {force: 970.0, position: 0.4402}}
+     description: "Table 3 / Fig. 4: TT, sinusoid 12 s then hold, flat wall", paper: {force_sum: 970.0, position_sum: 0.4402}}
