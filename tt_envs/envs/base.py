@@ -149,7 +149,7 @@ class TargetTrackEnv(gym.Env):
             "f_des": np.zeros((N, n)), "X_e": np.zeros((N, n)), "F_e": np.zeros((N, n)),
             "tau": np.zeros((N, nu)), "normal_force": np.zeros(N), "depth": np.zeros(N),
         }
-        self._k = 0
+        self._k = self.n_physics  # step() refuses to run until reset()
         self._diverged = False
         self._gain_log10 = np.zeros(len(self.action_gains))
 
@@ -309,8 +309,8 @@ class TargetTrackEnv(gym.Env):
 
     def step(self, action):
         a = self._validate_action(action)
-        if self._k >= self.n_physics:
-            raise RuntimeError("step() called after the episode ended; call reset()")
+        if self._k >= self.n_physics or self._diverged:
+            raise RuntimeError("step() needs reset() first: the episode has not started or has ended")
         self._apply_action(a)
         k0 = self._k
         k1 = min(k0 + self.frame_skip, self.n_physics)
