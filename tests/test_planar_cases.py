@@ -33,5 +33,6 @@ def test_flat_wall_holds_contact_and_force_and_tracks_y(results, name, rms_y):
 
 
 def test_target_tracking_tracks_the_table3_sinusoid_better_than_hybrid(results):
-    # The paper's ordering for position (Table 3: 58.22 HC vs 0.4402 TT) holds in our model.
+    # With our nominal gains the paper's ordering for position (Table 3: 58.22 HC vs 0.4402 TT) holds;
+    # scripts/planar_gain_scan.py shows it flips for a stiffer HC (Kp = 1000), so this guards the defaults.
     assert results["table3-tt"].row["position_sum"] < results["table3-hc"].row["position_sum"]

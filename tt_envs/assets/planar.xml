@@ -43,11 +43,13 @@
         </body>
       </body>
     </body>
-    <!-- Visual-only surface: the wall face is the geom's -x face; the env moves and sizes these. -->
+    <!-- Visual-only surface: the wall face is the geom's -x face; the env moves and sizes these.
+         The ramp pieces start off the body frame (pos and quat not identity) on purpose: MuJoCo
+         skips the pose of geoms compiled in their body's frame, so moving them later would not show. -->
     <geom name="wall" type="box" size="0.01 0.6 0.08" pos="0.81 0 0" rgba="0.6 0.6 0.55 0.8"/>
-    <geom name="ramp_up" type="box" size="0.001 0.001 0.08" pos="0 0 0" rgba="0.7 0.45 0.3 0"/>
-    <geom name="ramp_top" type="box" size="0.001 0.001 0.08" pos="0 0 0" rgba="0.7 0.45 0.3 0"/>
-    <geom name="ramp_down" type="box" size="0.001 0.001 0.08" pos="0 0 0" rgba="0.7 0.45 0.3 0"/>
+    <geom name="ramp_up" type="box" size="0.001 0.001 0.08" pos="0.8 0.1 0" euler="0 0 0.1" rgba="0.7 0.45 0.3 0"/>
+    <geom name="ramp_top" type="box" size="0.001 0.001 0.08" pos="0.8 0.1 0" euler="0 0 0.1" rgba="0.7 0.45 0.3 0"/>
+    <geom name="ramp_down" type="box" size="0.001 0.001 0.08" pos="0.8 0.1 0" euler="0 0 0.1" rgba="0.7 0.45 0.3 0"/>
   </worldbody>
   <actuator>
     <motor name="tau1" joint="q1"/>

@@ -29,11 +29,18 @@ SELECTIONS = {
     "force": (0.0, 0.0, 0.0),
 }
 
-#: Nominal gains (the paper gives none for its planar arm; chosen here, see the README).
-#: As in the paper, the force loop of HC and TT is the same: Kp_TT = Kp_HC c1, Ki_TT = Ki_HC c2.
+#: Nominal gains. The paper gives none for its planar arm; ours follow one rule for both laws: the
+#: dominant position mode at the start pose gets zeta ~ 0.65, and the force loop is shared, as in the
+#: paper (Kp_TT = Kp_HC c1 = 5, Ki_TT = Ki_HC c2 = 20).
+#: * TT: task inertia along y is 2.7 kg, so c1 = 2000 N/m gives 27 rad/s and c2 = 100 N s/m zeta 0.67.
+#:   kd = 0.01 on dF_e/dt acts in contact like kd * wall_stiffness = 100 N s/m of damping along x.
+#: * HC: Kp = 500 N m/rad on the shoulder (1.1 kg m^2 with rotor) gives 21 rad/s, Kd = 30 zeta 0.64.
+#:   The scalar Kd is bounded by the light wrist (Kd dt / 0.024 kg m^2 < 2, so Kd < 47). Kp = 1000
+#:   halves HC's position error but lets its joint-space position loop nearly lift the hand off the
+#:   wall at the stroke's turns (min F_n 0.2 N): see scripts/planar_gain_scan.py and the README.
 NOMINAL_GAINS: dict[str, dict[str, float]] = {
-    "hybrid": {"kp": 200.0, "ki": 50.0, "kd": 10.0, "c1": 0.025, "c2": 0.4},
-    "target_tracking": {"kp": 5.0, "ki": 20.0, "kd": 0.01, "c1": 2000.0, "c2": 10.0},
+    "hybrid": {"kp": 500.0, "ki": 100.0, "kd": 30.0, "c1": 0.01, "c2": 0.2},
+    "target_tracking": {"kp": 5.0, "ki": 20.0, "kd": 0.01, "c1": 2000.0, "c2": 100.0},
 }
 NOMINAL_GAINS["position"] = dict(NOMINAL_GAINS["hybrid"])
 NOMINAL_GAINS["force"] = dict(NOMINAL_GAINS["hybrid"])
@@ -271,15 +278,16 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         if not isinstance(surf, RampPlane):
             return
         h, L, top, s0 = surf.height_max, surf.length, surf.top, surf.start
-        slope_len = math.hypot(L, h)
+        hw = 0.006  # half-thickness of the drawn ramp pieces
         ang = math.atan2(h, L)
-        pieces = (("ramp_up", s0 + L / 2, ang, slope_len), ("ramp_top", s0 + L + top / 2, 0.0, top),
-                  ("ramp_down", s0 + 1.5 * L + top, -ang, slope_len))
-        for name, yc, a, length in pieces:
+        # (name, centre of the face, face angle about z, face length); the face is the box's -x side.
+        pieces = (("ramp_up", (WALL_X - h / 2, s0 + L / 2), -ang, math.hypot(L, h)),
+                  ("ramp_top", (WALL_X - h, s0 + L + top / 2), 0.0, top),
+                  ("ramp_down", (WALL_X - h / 2, s0 + 1.5 * L + top), ang, math.hypot(L, h)))
+        for name, (fx, fy), a, length in pieces:
             gid = model.geom(name).id
-            # The box's -x face is the surface; its centre sits 2 mm behind it.
-            model.geom_size[gid] = (0.002, max(length / 2, 1e-4), 0.08)
-            model.geom_pos[gid] = (WALL_X - h / 2 + 0.002, yc, 0.0) if a else (WALL_X - h + 0.002, yc, 0.0)
+            model.geom_size[gid] = (hw, max(length / 2, 1e-4), 0.08)
+            model.geom_pos[gid] = (fx + hw * math.cos(a), fy + hw * math.sin(a), 0.0)
             model.geom_quat[gid] = (math.cos(a / 2), 0.0, 0.0, math.sin(a / 2))
             model.geom_rgba[gid, 3] = 1.0
 
