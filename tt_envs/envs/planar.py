@@ -77,7 +77,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     Non-finite actions or a wrong shape raise ``ValueError``; values outside [-1, 1] are clipped.
 
     ## Observation Space
-    ``Box(-inf, inf, (36 + k,), float32)``; blocks in order (``env.unwrapped.observation_layout``):
+    ``Box(-inf, inf, (30 + k,), float32)``; blocks in order (``env.unwrapped.observation_layout``):
 
     | block | size | meaning |
     |---|---|---|

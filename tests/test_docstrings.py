@@ -1,0 +1,59 @@
+"""Every env's docstring tables agree with its code (the slip Gymnasium's own envs make)."""
+
+import inspect
+import re
+
+import pytest
+
+from tt_envs.envs.planar import PlanarWallEnv
+
+ENVS = [PlanarWallEnv]
+
+
+def _table(doc: str, heading: str) -> list[list[str]]:
+    section = doc.split(f"## {heading}", 1)[1].split("\n    ## ", 1)[0]
+    rows = []
+    for line in section.splitlines():
+        line = line.strip()
+        if line.startswith("|") and not line.startswith("|---"):
+            rows.append([c.strip() for c in line.strip("|").split("|")])
+    return rows[1:]  # drop the header
+
+
+def _literal(cell: str):
+    cell = cell.strip("`")
+    if cell == "None":
+        return None
+    if cell.startswith('"'):
+        return cell.strip('"')
+    return float(cell)
+
+
+@pytest.mark.parametrize("cls", ENVS)
+def test_arguments_table_lists_every_keyword_with_its_default(cls):
+    params = {k: p.default for k, p in inspect.signature(cls.__init__).parameters.items()
+              if k not in ("self", "unknown")}
+    documented = {}
+    for row in _table(cls.__doc__, "Arguments"):
+        if not row[0]:
+            continue  # continuation line
+        names = [n.strip() for n in row[0].split(",")]
+        defaults = [d.strip() for d in row[1].split(",")] if len(names) > 1 else [row[1]]
+        for name, default in zip(names, defaults, strict=True):
+            documented[name] = _literal(default)
+    assert set(documented) == set(params), set(documented) ^ set(params)
+    for name, default in params.items():
+        assert documented[name] == default, f"{name}: docstring says {documented[name]!r}, code {default!r}"
+
+
+@pytest.mark.parametrize("cls", ENVS)
+def test_observation_table_matches_layout(cls):
+    env = cls()
+    rows = _table(cls.__doc__, "Observation Space")
+    layout = env.observation_layout
+    assert [r[0] for r in rows] == [name for name, _, _ in layout]
+    k = len(env.action_gains)
+    sizes = [size for _, size, _ in layout]
+    assert [int(r[1]) if r[1] != "k" else k for r in rows] == sizes
+    base = int(re.search(r"Box\(-inf, inf, \((\d+) \+ k,\)", cls.__doc__).group(1))
+    assert base + k == env.observation_space.shape[0]
