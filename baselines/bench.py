@@ -124,10 +124,11 @@ def bench_law_scaling(sizes: list[int], calls: int, repeats: int) -> dict[str, l
         X_e, V_e, F_e, F_d, g = rng.normal(size=(5, n))
         hc = HybridControl(delta, {"kp": 1.0, "ki": 1.0, "kd": 1.0, "c1": 1.0, "c2": 1.0})
         tt = TargetTrackingSerial(delta, {"kp": 1.0, "ki": 1.0, "kd": 1.0, "c1": 1.0, "c2": 1.0})
+        args = (J, X_e, V_e, F_e, F_d, g, 1e-3)
         for name, law in (("hybrid", hc), ("target_tracking", tt)):
-            def run(law=law) -> None:
+            def run(law=law, args=args) -> None:
                 for _ in range(calls):
-                    law(J, X_e, V_e, F_e, F_d, g, 1e-3)
+                    law(*args)
             out[name].append(best_time(run, repeats) / calls * 1e6)
     return out
 
@@ -167,7 +168,8 @@ def markdown(results: dict[str, Any]) -> str:
     for env_id, r in results["envs"].items():
         lines.append(
             f"| {env_id} | {r['raw_us']:.2f} | {r['raw_nstep_us']:.2f} | {r['inner_us']['hybrid']:.1f} "
-            f"| {r['inner_us']['target_tracking']:.1f} | {r['ratio']['hybrid']:.3f} | {r['ratio']['target_tracking']:.3f} "
+            f"| {r['inner_us']['target_tracking']:.1f} | {r['ratio']['hybrid']:.3f} "
+            f"| {r['ratio']['target_tracking']:.3f} "
             f"| {r['env_step_per_s']['hybrid']:.0f} | {r['env_step_per_s']['target_tracking']:.0f} "
             f"| {r['async_steps_per_s']:.0f} | {r['law_us'].get('hybrid', float('nan')):.1f} "
             f"| {r['law_us'].get('target_tracking', float('nan')):.1f} |")
