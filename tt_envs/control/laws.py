@@ -29,6 +29,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from tt_envs.control import kernels
+
 ArrayLike = Sequence[float] | np.ndarray
 
 
@@ -84,27 +86,56 @@ class _Law:
         self.gains = merged
         for k in self.gain_names:
             setattr(self, k, merged[k])
+        # The kernels read the gains from this vector (in gain_names order), updated in place.
+        if not hasattr(self, "gain_vector"):
+            self.gain_vector = np.zeros(len(self.gain_names))
+        self.gain_vector[:] = [merged[k] for k in self.gain_names]
 
     def reset(self) -> None:
-        """Clear the integrator (and any derivative memory) at the start of an episode."""
-        self._integral: np.ndarray | None = None
+        """Clear the integrator (and any derivative memory) at the start of an episode.
 
-    def _integrate(self, integrand: np.ndarray, dt: float, ki: float) -> np.ndarray:
+        The state arrays are cleared in place: the compiled loop holds references to them.
+        """
+        if getattr(self, "_integral", None) is not None:
+            self._integral[:] = 0.0
+        else:
+            self._integral: np.ndarray | None = None
+        if hasattr(self, "_prev"):
+            self._prev[:] = 0.0
+            self._has_prev[0] = False
+        else:
+            self._prev = np.zeros(self.n_task)
+            self._has_prev = np.zeros(1, dtype=np.bool_)
+
+    def state_size(self, J: np.ndarray) -> int:
+        """Length of the integrator state for a Jacobian of this shape."""
+        return J.shape[1]
+
+    def prepare(self, n_state: int) -> None:
+        """Allocate the integrator state (the compiled loop needs it before the first call)."""
+        if self._integral is None or self._integral.size != n_state:
+            self._integral = np.zeros(n_state)
+
+    def compute_into(self, out: np.ndarray, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray,
+                     F_d: np.ndarray, g: np.ndarray, dt: float) -> np.ndarray:
+        """One control step written into ``out`` (no allocation beyond the kernel's scratch)."""
         if self._integral is None:
-            self._integral = np.zeros_like(integrand)
-        self._integral += integrand * dt
-        if ki > 0 and np.isfinite(self.windup_limit):
-            bound = self.windup_limit / ki
-            np.clip(self._integral, -bound, bound, out=self._integral)
-        return self._integral
+            self.prepare(self.state_size(J))
+        self._kernel(out, J, X_e, V_e, F_e, F_d, g, dt)
+        return out
 
+    def __call__(self, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray,
+                 F_d: np.ndarray, g: np.ndarray, dt: float) -> np.ndarray:
+        """Joint torques (or leg forces) for one control step; updates the integrator."""
+        J = np.ascontiguousarray(J, dtype=float)
+        args = [np.ascontiguousarray(a, dtype=float) for a in (X_e, V_e, F_e, F_d, g)]
+        return self.compute_into(np.zeros(J.shape[0] if self._output_rows else J.shape[1]), J, *args, float(dt))
 
-def _solve(J: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """``J^-1 rhs``; least squares where ``J`` is singular so a pass through a singularity never raises."""
-    try:
-        return np.linalg.solve(J, rhs)
-    except np.linalg.LinAlgError:
-        return np.linalg.lstsq(J, rhs, rcond=None)[0]
+    #: Whether the output has J's row count (parallel law: J_inv is legs x task) or column count.
+    _output_rows = False
+
+    def _kernel(self, out, J, X_e, V_e, F_e, F_d, g, dt) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
 
 
 class HybridControl(_Law):
@@ -122,16 +153,11 @@ class HybridControl(_Law):
 
     gain_names = ("kp", "ki", "kd", "c1", "c2")
     name = "hybrid"
+    kernel_id = kernels.HYBRID
 
-    def __call__(self, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray,
-                 F_d: np.ndarray, g: np.ndarray, dt: float) -> np.ndarray:
-        s, f = self.delta, self.force_mask
-        # One solve for both position-loop inputs: J^-1 [S X_e, S V_e].
-        q_e, qd_e = _solve(J, np.stack((s * X_e, s * V_e), axis=1)).T
-        JtFe = J.T @ (f * F_e)
-        integral = self._integrate(q_e + self.c2 * JtFe, dt, self.ki)
-        return (g + J.T @ (f * F_d) + self.kp * (q_e + self.c1 * JtFe) + self.kd * qd_e
-                + self.ki * integral)
+    def _kernel(self, out, J, X_e, V_e, F_e, F_d, g, dt) -> None:
+        kernels.hybrid(J, X_e, V_e, F_e, F_d, g, dt, self.delta, self.gain_vector, self.windup_limit,
+                       self._integral, out)
 
 
 class TargetTrackingSerial(_Law):
@@ -159,23 +185,15 @@ class TargetTrackingSerial(_Law):
         if w.shape != (self.n_task,) or not np.isfinite(w).all() or (w < 0).any():
             raise ValueError(f"axis_weights={axis_weights!r} must be {self.n_task} finite values >= 0")
         self.axis_weights = w
-        self._sw = self.delta * w
 
-    def reset(self) -> None:
-        super().reset()
-        self._F_e_prev: np.ndarray | None = None
+    kernel_id = kernels.TT_SERIAL
 
-    def __call__(self, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray,
-                 F_d: np.ndarray, g: np.ndarray, dt: float) -> np.ndarray:
-        f = self.force_mask
-        fFe = f * F_e
-        prev = self._F_e_prev
-        dFe = np.zeros_like(fFe) if prev is None else (fFe - prev) / dt
-        self._F_e_prev = fFe.copy()
-        integral = self._integrate(fFe, dt, self.ki)
-        wrench = (f * F_d + self._sw * (self.c1 * X_e + self.c2 * V_e)
-                  + self.kp * fFe + self.ki * integral + self.kd * dFe)
-        return g + J.T @ wrench
+    def state_size(self, J: np.ndarray) -> int:
+        return J.shape[0]  # the integral of the task-space force error
+
+    def _kernel(self, out, J, X_e, V_e, F_e, F_d, g, dt) -> None:
+        kernels.tt_serial(J, X_e, V_e, F_e, F_d, g, dt, self.delta, self.axis_weights, self.gain_vector,
+                          self.windup_limit, self._integral, self._prev, self._has_prev, out)
 
 
 class TargetTrackingParallel(_Law):
@@ -191,12 +209,9 @@ class TargetTrackingParallel(_Law):
 
     gain_names = ("kp", "ki", "kd", "c_f")
     name = "target_tracking_parallel"
+    kernel_id = kernels.TT_PARALLEL
+    _output_rows = True
 
-    def __call__(self, J_inv: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray,
-                 F_d: np.ndarray, g: np.ndarray, dt: float) -> np.ndarray:
-        s, f = self.delta, self.force_mask
-        # F_d is unused: the force reference enters only through F_e (paper appendix).
-        del F_d
-        u, ud = (J_inv @ np.stack((s * X_e + self.c_f * (f * F_e), s * V_e), axis=1)).T
-        integral = self._integrate(u, dt, self.ki)
-        return g + self.kp * u + self.kd * ud + self.ki * integral
+    def _kernel(self, out, J, X_e, V_e, F_e, F_d, g, dt) -> None:
+        kernels.tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, self.delta, self.gain_vector, self.windup_limit,
+                            self._integral, out)

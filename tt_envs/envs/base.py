@@ -89,6 +89,7 @@ class TargetTrackEnv(gym.Env):
         max_joint_speed: float,
         render_mode: str | None,
         camera: Mapping[str, Any] | None = None,
+        compiled: tuple[Any, Any, Any, np.ndarray] | None = None,
     ):
         self.model = model
         self.data = mujoco.MjData(model)
@@ -140,6 +141,7 @@ class TargetTrackEnv(gym.Env):
         self._X_e, self._V_e, self._F, self._F_e = (np.zeros(n) for _ in range(4))
         self._J = np.zeros((n, nu))
         self._g = np.zeros(nu)
+        self._tau = np.zeros(nu)
         self._tool_pos, self._tool_vel, self._normal = np.zeros(3), np.zeros(3), np.zeros(3)
         self._v_t, self._f_world, self._f_on_tool, self._f_dist = (np.zeros(3) for _ in range(4))
         self._zero3 = np.zeros(3)
@@ -159,6 +161,13 @@ class TargetTrackEnv(gym.Env):
         n_obs = sum(size for _, size, _ in self._obs_layout)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
         self._obs = np.zeros(n_obs)
+
+        # The compiled inner loop (envs/compiled.py), when the robot provides njit hooks
+        # (sense, pose_error, task_wrench, sense_params); otherwise the Python loop runs.
+        self.law.prepare(self.law.state_size(self._J))
+        self._compiled_hooks = compiled
+        self._inner_loop = None
+        self._inner_args: tuple | None = None
 
     # ------------------------------------------------------------------ hooks
     def _sense(self) -> None:  # pragma: no cover - abstract
@@ -228,8 +237,9 @@ class TargetTrackEnv(gym.Env):
         np.subtract(self.desired_force, self._F, out=self._F_e)
         self._F_e *= self.force_mask
 
-        tau = self.law(self._J, self._X_e, self._V_e, self._F_e, self.desired_force, self._g, self.dt_physics)
-        d.ctrl[:] = tau
+        self.law.compute_into(self._tau, self._J, self._X_e, self._V_e, self._F_e, self.desired_force, self._g,
+                              self.dt_physics)
+        d.ctrl[:] = self._tau
         d.qfrc_applied[:] = 0.0
         if fn > 0.0:
             np.negative(self._f_world, out=self._f_on_tool)
@@ -256,6 +266,42 @@ class TargetTrackEnv(gym.Env):
         log["depth"][k] = depth
         self._k = k + 1
         mujoco.mj_step2(m, d)
+
+    def _build_compiled(self) -> None:
+        from tt_envs.control.laws import TargetTrackingSerial
+        from tt_envs.envs.compiled import make_inner_loop
+
+        sense, pose_error, task_wrench, sense_params = self._compiled_hooks
+        self._inner_loop = make_inner_loop(sense, pose_error, task_wrench)
+        m, d, law, log = self.model, self.data, self.law, self._log
+        traj, surf = self.trajectory, self.surface
+        dist = self.disturbance
+        s_kind, s_params = surf.kernel_spec()
+        axis_w = law.axis_weights if isinstance(law, TargetTrackingSerial) else np.ones(self.n_task)
+        self._inner_args = (
+            self.dt_physics, m._address, d._address, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xipos,
+            np.asarray(sense_params, dtype=float), self._x, self._v, self._J, self._g, self._tool_pos, self._tool_vel,
+            traj.kernel_kind, traj.params, traj.base, traj.axis, self._x_d, self._v_d,
+            self.delta, self.force_mask, self._X_e, self._V_e, self._F, self._F_e, self.desired_force,
+            s_kind, s_params, self._normal, self._v_t, self._f_world, self._f_on_tool, self.contact.params,
+            dist is not None, dist.params if dist is not None else np.zeros(5), self.disturbance_body,
+            self._f_dist, self._zero3, self.tool_body,
+            law.kernel_id, law.gain_vector, law.windup_limit, axis_w, law._integral, law._prev, law._has_prev,
+            self._tau,
+            log["t"], log["x"], log["x_des"], log["f"], log["f_des"], log["X_e"], log["F_e"], log["tau"],
+            log["normal_force"], log["depth"],
+        )
+
+    def _run_physics(self, k1: int) -> None:
+        """Advance the simulation to physics step ``k1`` (compiled loop if available)."""
+        if self._compiled_hooks is None:
+            while self._k < k1:
+                self._physics_step()
+            return
+        if self._inner_loop is None:
+            self._build_compiled()
+        self._inner_loop(self._k, k1, self.data.time, *self._inner_args)
+        self._k = k1
 
     def _check_diverged(self) -> bool:
         d = self.data
@@ -315,8 +361,7 @@ class TargetTrackEnv(gym.Env):
         k0 = self._k
         k1 = min(k0 + self.frame_skip, self.n_physics)
         with np.errstate(all="ignore"):
-            while self._k < k1:
-                self._physics_step()
+            self._run_physics(k1)
         diverged = self._check_diverged()
         if diverged:
             self._diverged = True

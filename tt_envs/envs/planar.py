@@ -9,10 +9,11 @@ from typing import Any
 import mujoco
 import numpy as np
 from gymnasium.utils import EzPickle
+from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive, reject_unknown
-from tt_envs.robots.planar import PlanarArm
+from tt_envs.robots.planar import PlanarArm, planar_fk, planar_gravity, planar_jacobian
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane, RampPlane
 from tt_envs.tasks.trajectories import AxisTrajectory, ConstantSpeedStroke, Sinusoid
@@ -148,6 +149,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     | divergence_penalty | 100.0 | reward of the step on which the simulation diverged |
     | max_joint_speed | 100.0 | rad/s above which the simulation counts as diverged |
     | render_mode | ``None`` | ``"human"`` or ``"rgb_array"`` |
+    | inner_loop | ``"compiled"`` | ``"compiled"`` (numba, envs/compiled.py) or ``"python"`` (the reference loop) |
     """
 
     axis_names = ("x", "y", "theta")
@@ -187,6 +189,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         divergence_penalty: float = 100.0,
         max_joint_speed: float = 100.0,
         render_mode: str | None = None,
+        inner_loop: str = "compiled",
         **unknown: Any,
     ):
         reject_unknown(type(self).__name__, unknown, list(self._keywords()))
@@ -197,6 +200,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         check_choice("disturbance", disturbance, ["none", "force"])
         check_choice("trajectory", trajectory, ["sinusoid", "constant_velocity"])
         check_choice("action_mode", action_mode, ["gains"])
+        check_choice("inner_loop", inner_loop, ["compiled", "python"])
         if not (isinstance(hand_angle, (int, float)) and abs(hand_angle) < math.pi / 2):
             raise ValueError(f"hand_angle={hand_angle!r} must be a number in (-pi/2, pi/2) rad")
         desired_force = check_positive("desired_force", desired_force)
@@ -264,6 +268,8 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
             force_scale=desired_force if force_scale is None else force_scale,
             divergence_penalty=divergence_penalty, max_joint_speed=max_joint_speed, render_mode=render_mode,
             camera={"lookat": np.array([0.45, 0.0, 0.0]), "distance": 2.2, "azimuth": 90.0, "elevation": -90.0},
+            compiled=(_sense_kernel, _pose_error_kernel, _task_wrench_kernel, self.arm.params)
+            if inner_loop == "compiled" else None,
         )
 
     @classmethod
@@ -302,13 +308,10 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         self._tool_vel[0], self._tool_vel[1] = self._v[0], self._v[1]
 
     def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-        out[0] = x_d[0] - x[0]
-        out[1] = x_d[1] - x[1]
-        out[2] = math.remainder(x_d[2] - x[2], 2 * math.pi)
+        _pose_error_kernel(x_d, x, out)
 
     def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
-        # A point contact at the tool point: no moment about it.
-        out[0], out[1], out[2] = f_world[0], f_world[1], 0.0
+        _task_wrench_kernel(f_world, out)
 
     def _cost_laws(self) -> dict[str, Any]:
         args = (self._J, self._X_e, self._V_e, self._F_e, self.desired_force, self._g, self.dt_physics)
@@ -320,3 +323,34 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     @property
     def observation_layout(self) -> list[tuple[str, int, str]]:
         return list(self._obs_layout)
+
+
+# The compiled loop's hooks (envs/compiled.py); the Python hooks above do the same.
+@njit(cache=True)
+def _sense_kernel(p, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:
+    planar_fk(p, qpos, x)
+    planar_jacobian(p, qpos, J)
+    planar_gravity(p, qpos, g)
+    for i in range(3):
+        acc = 0.0
+        for j in range(3):
+            acc += J[i, j] * qvel[j]
+        v[i] = acc
+    tool_pos[0], tool_pos[1] = x[0], x[1]
+    tool_vel[0], tool_vel[1] = v[0], v[1]
+
+
+@njit(cache=True)
+def _pose_error_kernel(x_d, x, out) -> None:
+    out[0] = x_d[0] - x[0]
+    out[1] = x_d[1] - x[1]
+    e = x_d[2] - x[2]
+    out[2] = e - 2.0 * math.pi * round(e / (2.0 * math.pi))  # wrapped to [-pi, pi]
+
+
+@njit(cache=True)
+def _task_wrench_kernel(f_world, out) -> None:
+    # A point contact at the tool point: no moment about it.
+    out[0] = f_world[0]
+    out[1] = f_world[1]
+    out[2] = 0.0

@@ -12,62 +12,82 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 GRAVITY = 9.81
 
 
+@njit(cache=True)
+def planar_fk(p: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
+    """Task pose ``[x, y, theta]``; ``p = (l1, l2, l3, m1, m2, m3, r1, r2, r3)``."""
+    a1 = q[0]
+    a2 = a1 + q[1]
+    a3 = a2 + q[2]
+    out[0] = p[0] * math.cos(a1) + p[1] * math.cos(a2) + p[2] * math.cos(a3)
+    out[1] = p[0] * math.sin(a1) + p[1] * math.sin(a2) + p[2] * math.sin(a3)
+    out[2] = a3
+
+
+@njit(cache=True)
+def planar_jacobian(p: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
+    """``J`` with ``[xdot, ydot, thetadot] = J qdot``."""
+    a1 = q[0]
+    a2 = a1 + q[1]
+    a3 = a2 + q[2]
+    out[0, 2] = -p[2] * math.sin(a3)
+    out[0, 1] = out[0, 2] - p[1] * math.sin(a2)
+    out[0, 0] = out[0, 1] - p[0] * math.sin(a1)
+    out[1, 2] = p[2] * math.cos(a3)
+    out[1, 1] = out[1, 2] + p[1] * math.cos(a2)
+    out[1, 0] = out[1, 1] + p[0] * math.cos(a1)
+    out[2, 0] = 1.0
+    out[2, 1] = 1.0
+    out[2, 2] = 1.0
+
+
+@njit(cache=True)
+def planar_gravity(p: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
+    """Joint torques ``g(q)`` that hold the arm against gravity (the paper's ``G``)."""
+    l1, l2, m1, m2, m3, r1, r2, r3 = p[0], p[1], p[3], p[4], p[5], p[6], p[7], p[8]
+    a1 = q[0]
+    a2 = a1 + q[1]
+    a3 = a2 + q[2]
+    c1, c2, c3 = math.cos(a1), math.cos(a2), math.cos(a3)
+    # Torque about joint i = sum over links j >= i of m_j g times the x-lever of CG_j from joint i.
+    out[2] = GRAVITY * m3 * r3 * c3
+    out[1] = GRAVITY * (m2 * r2 * c2 + m3 * (l2 * c2 + r3 * c3))
+    out[0] = GRAVITY * (m1 * r1 * c1 + m2 * (l1 * c1 + r2 * c2) + m3 * (l1 * c1 + l2 * c2 + r3 * c3))
+
+
 @dataclass(frozen=True)
 class PlanarArm:
-    """Link lengths (m), masses (kg), centre-of-mass distance along each link (m), base position."""
+    """Link lengths (m), masses (kg), centre-of-mass distance along each link (m)."""
 
     lengths: tuple[float, float, float] = (0.6, 0.5, 0.15)
     masses: tuple[float, float, float] = (2.0, 1.5, 0.5)
     com: tuple[float, float, float] = (0.3, 0.25, 0.075)
 
+    @property
+    def params(self) -> np.ndarray:
+        """The flat parameter vector the kernels take: lengths, masses, CG distances."""
+        return np.array([*self.lengths, *self.masses, *self.com], dtype=float)
+
     def fk(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Task pose ``[x, y, theta]`` of the tool point."""
         out = np.empty(3) if out is None else out
-        l1, l2, l3 = self.lengths
-        a1 = q[0]
-        a2 = a1 + q[1]
-        a3 = a2 + q[2]
-        out[0] = l1 * math.cos(a1) + l2 * math.cos(a2) + l3 * math.cos(a3)
-        out[1] = l1 * math.sin(a1) + l2 * math.sin(a2) + l3 * math.sin(a3)
-        out[2] = a3
+        planar_fk(self.params, np.asarray(q, dtype=float), out)
         return out
 
     def jacobian(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """``J`` with ``[xdot, ydot, thetadot] = J qdot``."""
         out = np.empty((3, 3)) if out is None else out
-        l1, l2, l3 = self.lengths
-        a1 = q[0]
-        a2 = a1 + q[1]
-        a3 = a2 + q[2]
-        c1, s1, c2, s2, c3, s3 = math.cos(a1), math.sin(a1), math.cos(a2), math.sin(a2), math.cos(a3), math.sin(a3)
-        out[0, 2] = -l3 * s3
-        out[0, 1] = out[0, 2] - l2 * s2
-        out[0, 0] = out[0, 1] - l1 * s1
-        out[1, 2] = l3 * c3
-        out[1, 1] = out[1, 2] + l2 * c2
-        out[1, 0] = out[1, 1] + l1 * c1
-        out[2, :] = 1.0
+        planar_jacobian(self.params, np.asarray(q, dtype=float), out)
         return out
 
     def gravity(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Joint torques ``g(q)`` that hold the arm against gravity (the paper's ``G``)."""
+        """Joint torques ``g(q)`` that hold the arm against gravity."""
         out = np.empty(3) if out is None else out
-        l1, l2, _ = self.lengths
-        m1, m2, m3 = self.masses
-        r1, r2, r3 = self.com
-        a1 = q[0]
-        a2 = a1 + q[1]
-        a3 = a2 + q[2]
-        c1, c2, c3 = math.cos(a1), math.cos(a2), math.cos(a3)
-        # Torque about joint i = sum over links j >= i of m_j g times the x-lever of CG_j from joint i.
-        t3 = m3 * r3 * c3
-        t2 = m2 * r2 * c2 + m3 * (l2 * c2 + r3 * c3)
-        t1 = m1 * r1 * c1 + m2 * (l1 * c1 + r2 * c2) + m3 * (l1 * c1 + l2 * c2 + r3 * c3)
-        out[0], out[1], out[2] = GRAVITY * t1, GRAVITY * t2, GRAVITY * t3
+        planar_gravity(self.params, np.asarray(q, dtype=float), out)
         return out
 
     def ik(self, x: float, y: float, theta: float, elbow_up: bool = True) -> np.ndarray:

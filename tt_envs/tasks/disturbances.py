@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tt_envs.tasks import kernels
+
 
 @dataclass(frozen=True)
 class SinusoidalForce:
@@ -27,7 +29,7 @@ class SinusoidalForce:
         d = np.asarray(self.direction, dtype=float)
         if d.shape != (3,) or not np.isfinite(d).all() or np.linalg.norm(d) == 0:
             raise ValueError(f"disturbance direction {self.direction!r} must be a nonzero 3-vector")
-        object.__setattr__(self, "_unit", d / np.linalg.norm(d))
+        object.__setattr__(self, "params", np.concatenate(([self.amplitude, self.frequency], d / np.linalg.norm(d))))
 
     def __call__(self, t: float, out: np.ndarray) -> None:
-        np.multiply(self._unit, self.amplitude * math.sin(2.0 * math.pi * self.frequency * t), out=out)
+        kernels.sinusoidal_force(self.params, float(t), out)

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tt_envs.tasks import kernels
+
 
 @dataclass(frozen=True)
 class PenaltyContact:
@@ -36,22 +38,12 @@ class PenaltyContact:
             if not (isinstance(v, (int, float)) and math.isfinite(v)) or v < lo or (strict and v == 0):
                 raise ValueError(f"contact {name}={v!r} makes no sense: must be finite and "
                                  f"{'> 0' if name in ('stiffness', 'v_eps') else '>= 0'}")
+        object.__setattr__(self, "params", np.array([self.stiffness, self.damping, self.friction, self.v_eps]))
 
     def force(self, depth: float, depth_rate: float, normal: np.ndarray, v_tangent: np.ndarray,
               out: np.ndarray) -> float:
         """Write the force the tool exerts on the surface into ``out`` (3,); return ``F_n``."""
-        if depth <= 0.0:
-            out[:] = 0.0
-            return 0.0
-        fn = self.stiffness * depth + self.damping * depth_rate
-        if fn <= 0.0:
-            out[:] = 0.0
-            return 0.0
-        np.multiply(normal, fn, out=out)
-        if self.friction > 0.0:
-            vt2 = float(v_tangent @ v_tangent)
-            out += (self.friction * fn / math.sqrt(vt2 + self.v_eps * self.v_eps)) * v_tangent
-        return fn
+        return kernels.contact_force(self.params, float(depth), float(depth_rate), normal, v_tangent, out)
 
 
 class Plane:
@@ -67,6 +59,12 @@ class Plane:
             raise ValueError(f"Plane needs a 3-vector point and a nonzero 3-vector normal, got {point!r}, {normal!r}")
         self.normal = n / norm
         self.offset = float(self.normal @ self.point)
+        self.kernel_kind = kernels.PLANE
+        self.params = np.zeros(kernels.N_SURFACE_PARAMS)
+        self.params[0:3], self.params[3:6], self.params[6] = self.point, self.normal, self.offset
+
+    def kernel_spec(self) -> tuple[int, np.ndarray]:
+        return self.kernel_kind, self.params
 
     def height(self, s: float) -> float:
         """Surface displacement toward the robot at tangent coordinate ``s`` (zero for a plane)."""
@@ -74,8 +72,7 @@ class Plane:
 
     def query(self, p: np.ndarray, v: np.ndarray, normal_out: np.ndarray) -> tuple[float, float]:
         """Penetration depth and its rate at tool position ``p``/velocity ``v``; writes the normal."""
-        normal_out[:] = self.normal
-        return float(self.normal @ p) - self.offset, float(self.normal @ v)
+        return kernels.surface_query(self.kernel_kind, self.params, p, v, normal_out)
 
 
 class RampPlane(Plane):
@@ -102,32 +99,9 @@ class RampPlane(Plane):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and ok):
                 raise ValueError(f"{name}={v!r} is not allowed (lengths finite, ramp_length > 0, ramp_top >= 0)")
         self.start, self.length, self.top, self.height_max = float(start), float(length), float(top), float(height)
-        self._slope = self.height_max / self.length
-
-    def _profile(self, s: float) -> tuple[float, float]:
-        u = s - self.start
-        if u <= 0.0:
-            return 0.0, 0.0
-        if u < self.length:
-            return self._slope * u, self._slope
-        u -= self.length
-        if u <= self.top:
-            return self.height_max, 0.0
-        u -= self.top
-        if u < self.length:
-            return self.height_max - self._slope * u, -self._slope
-        return 0.0, 0.0
+        self.kernel_kind = kernels.RAMP
+        self.params[7:10] = self.tangent
+        self.params[10:14] = self.start, self.length, self.top, self.height_max
 
     def height(self, s: float) -> float:
-        return self._profile(s)[0]
-
-    def query(self, p: np.ndarray, v: np.ndarray, normal_out: np.ndarray) -> tuple[float, float]:
-        s = float(self.tangent @ (p - self.point))
-        h, dh = self._profile(s)
-        if dh == 0.0:
-            normal_out[:] = self.normal
-            return float(self.normal @ p) - self.offset + h, float(self.normal @ v)
-        scale = 1.0 / math.sqrt(1.0 + dh * dh)
-        np.multiply(self.normal + dh * self.tangent, scale, out=normal_out)
-        phi = float(self.normal @ p) - self.offset + h
-        return phi * scale, float(normal_out @ v)
+        return kernels.ramp_height(self.params, float(s))

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tt_envs.tasks import kernels
+
 
 @dataclass(frozen=True)
 class Sinusoid:
@@ -35,11 +37,11 @@ class Sinusoid:
         if self.hold_after < 0:
             raise ValueError(f"Sinusoid hold_after={self.hold_after!r} must be >= 0")
 
+    def kernel_spec(self) -> tuple[int, np.ndarray]:
+        return kernels.SINUSOID, np.array([self.amplitude, self.omega, self.phase, self.hold_after], dtype=float)
+
     def __call__(self, t: float) -> tuple[float, float]:
-        if t > self.hold_after:
-            return self.amplitude * (1.0 + math.sin(self.omega * self.hold_after + self.phase)), 0.0
-        arg = self.omega * t + self.phase
-        return self.amplitude * (1.0 + math.sin(arg)), self.amplitude * self.omega * math.cos(arg)
+        return kernels.profile(*self.kernel_spec(), float(t))
 
     def phase_angle(self, t: float) -> float:
         return self.omega * min(t, self.hold_after) + self.phase
@@ -66,12 +68,11 @@ class ConstantSpeedStroke:
     def period(self) -> float:
         return 2.0 * self.travel / self.speed
 
+    def kernel_spec(self) -> tuple[int, np.ndarray]:
+        return kernels.STROKE, np.array([self.speed, self.travel], dtype=float)
+
     def __call__(self, t: float) -> tuple[float, float]:
-        half = self.travel / self.speed
-        tau = math.fmod(max(t, 0.0), 2.0 * half)
-        if tau < half:
-            return self.speed * tau, self.speed
-        return self.travel - self.speed * (tau - half), -self.speed
+        return kernels.profile(*self.kernel_spec(), float(t))
 
     def phase_angle(self, t: float) -> float:
         return 2.0 * math.pi * t / self.period
@@ -89,13 +90,10 @@ class AxisTrajectory:
             raise ValueError(f"trajectory axis {axis!r} outside 0..{self.base.size - 1}")
         self.axis = axis
         self.profile = profile
+        self.kernel_kind, self.params = profile.kernel_spec()
 
     def __call__(self, t: float, x_d: np.ndarray, v_d: np.ndarray) -> None:
-        p, pdot = self.profile(t)
-        x_d[:] = self.base
-        x_d[self.axis] += p
-        v_d[:] = 0.0
-        v_d[self.axis] = pdot
+        kernels.axis_trajectory(self.kernel_kind, self.params, self.base, self.axis, float(t), x_d, v_d)
 
     def phase_angle(self, t: float) -> float:
         return self.profile.phase_angle(t)

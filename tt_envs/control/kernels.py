@@ -1,0 +1,189 @@
+"""The control laws' arithmetic as numba kernels: the one implementation behind the law classes and
+the compiled inner loop. Plain arrays in, torques written into ``out``; integrator state is passed in
+and updated in place. Symbols as in :mod:`tt_envs.control.laws`.
+
+Gains arrays: HC and TT-serial ``(kp, ki, kd, c1, c2)``; TT-parallel ``(kp, ki, kd, c_f)``.
+Loops are explicit because the vectors are short (3-6): a BLAS call per product would cost more
+than the arithmetic.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+HYBRID, TT_SERIAL, TT_PARALLEL = 0, 1, 2
+
+
+@njit(cache=True)
+def clamp_integral(integral: np.ndarray, ki: float, windup: float) -> None:
+    if ki > 0.0 and np.isfinite(windup):
+        bound = windup / ki
+        for i in range(integral.size):
+            if integral[i] > bound:
+                integral[i] = bound
+            elif integral[i] < -bound:
+                integral[i] = -bound
+
+
+@njit(cache=True)
+def _gauss_solve(A: np.ndarray, rhs: np.ndarray, tol: float) -> bool:
+    """Solve ``A X = rhs`` in place (``rhs`` becomes ``X``; ``A`` is destroyed) by Gaussian
+    elimination with partial pivoting: O(n^3), the cost the paper attributes to HC. Returns False
+    if a pivot falls below ``tol`` (singular to working precision)."""
+    n = A.shape[0]
+    m = rhs.shape[1]
+    for c in range(n):
+        p = c
+        best = abs(A[c, c])
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > best:
+                best = abs(A[r, c])
+                p = r
+        if best <= tol:
+            return False
+        if p != c:
+            for k in range(n):
+                A[c, k], A[p, k] = A[p, k], A[c, k]
+            for k in range(m):
+                rhs[c, k], rhs[p, k] = rhs[p, k], rhs[c, k]
+        inv = 1.0 / A[c, c]
+        for r in range(c + 1, n):
+            f = A[r, c] * inv
+            if f != 0.0:
+                for k in range(c, n):
+                    A[r, k] -= f * A[c, k]
+                for k in range(m):
+                    rhs[r, k] -= f * rhs[c, k]
+    for c in range(n - 1, -1, -1):
+        for k in range(m):
+            acc = rhs[c, k]
+            for j in range(c + 1, n):
+                acc -= A[c, j] * rhs[j, k]
+            rhs[c, k] = acc / A[c, c]
+    return True
+
+
+@njit(cache=True)
+def solve2(J: np.ndarray, a: np.ndarray, b: np.ndarray, xa: np.ndarray, xb: np.ndarray) -> None:
+    """``J^-1 [a, b]`` into ``xa, xb``. Where ``J`` is singular, the damped least-squares solution
+    ``(J^T J + lambda I)^-1 J^T [a, b]`` with a tiny ``lambda``, so a pass through a singularity
+    never raises."""
+    n, nu = J.shape
+    scale = 0.0
+    for i in range(n):
+        for j in range(nu):
+            scale = max(scale, abs(J[i, j]))
+    A = np.empty((n, nu))
+    rhs = np.empty((n, 2))
+    for i in range(n):
+        for j in range(nu):
+            A[i, j] = J[i, j]
+        rhs[i, 0] = a[i]
+        rhs[i, 1] = b[i]
+    if n != nu or not _gauss_solve(A, rhs, 1e-12 * max(scale, 1e-300)):
+        N = np.zeros((nu, nu))
+        r = np.zeros((nu, 2))
+        for j in range(nu):
+            for k in range(nu):
+                acc = 0.0
+                for i in range(n):
+                    acc += J[i, j] * J[i, k]
+                N[j, k] = acc
+            for i in range(n):
+                r[j, 0] += J[i, j] * a[i]
+                r[j, 1] += J[i, j] * b[i]
+        lam = 1e-10 * (1.0 + scale * scale)
+        for j in range(nu):
+            N[j, j] += lam
+        _gauss_solve(N, r, 0.0)
+        rhs = r
+    for j in range(nu):
+        xa[j] = rhs[j, 0]
+        xb[j] = rhs[j, 1]
+
+
+@njit(cache=True)
+def hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out) -> None:
+    """Raibert-Craig HC (paper Eq. 4 with S the position selector), see ``HybridControl``."""
+    kp, ki, kd, c1, c2 = gains[0], gains[1], gains[2], gains[3], gains[4]
+    n, nu = J.shape
+    sX = np.empty(n)
+    sV = np.empty(n)
+    fF = np.empty(n)
+    fFd = np.empty(n)
+    for i in range(n):
+        sX[i] = delta[i] * X_e[i]
+        sV[i] = delta[i] * V_e[i]
+        fF[i] = (1.0 - delta[i]) * F_e[i]
+        fFd[i] = (1.0 - delta[i]) * F_d[i]
+    q_e = np.empty(nu)
+    qd_e = np.empty(nu)
+    solve2(J, sX, sV, q_e, qd_e)
+    for j in range(nu):
+        jtfe = 0.0
+        jtfd = 0.0
+        for i in range(n):
+            jtfe += J[i, j] * fF[i]
+            jtfd += J[i, j] * fFd[i]
+        integral[j] += (q_e[j] + c2 * jtfe) * dt
+        out[j] = g[j] + jtfd + kp * (q_e[j] + c1 * jtfe) + kd * qd_e[j]
+    clamp_integral(integral, ki, windup)
+    for j in range(nu):
+        out[j] += ki * integral[j]
+
+
+@njit(cache=True)
+def tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev, out) -> None:
+    """Target tracking for a serial arm (paper Eq. 5), see ``TargetTrackingSerial``.
+
+    ``prev`` holds the last call's ``(I-S) F_e`` and ``has_prev[0]`` whether there was a last call
+    (``dF_e/dt`` is zero on the first).
+    """
+    kp, ki, kd, c1, c2 = gains[0], gains[1], gains[2], gains[3], gains[4]
+    n, nu = J.shape
+    w = np.empty(n)
+    dFe = np.zeros(n)
+    for i in range(n):
+        fFe = (1.0 - delta[i]) * F_e[i]
+        if has_prev[0]:
+            dFe[i] = (fFe - prev[i]) / dt
+        prev[i] = fFe
+        integral[i] += fFe * dt
+    has_prev[0] = True
+    clamp_integral(integral, ki, windup)
+    for i in range(n):
+        f = 1.0 - delta[i]
+        w[i] = (f * F_d[i] + delta[i] * axis_w[i] * (c1 * X_e[i] + c2 * V_e[i])
+                + kp * f * F_e[i] + ki * integral[i] + kd * dFe[i])
+    for j in range(nu):
+        acc = g[j]
+        for i in range(n):
+            acc += J[i, j] * w[i]
+        out[j] = acc
+
+
+@njit(cache=True)
+def tt_parallel(J_inv, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out) -> None:
+    """Target tracking for a parallel robot (paper Eq. 6), see ``TargetTrackingParallel``.
+
+    ``F_d`` is unused: the force reference enters only through ``F_e`` (paper appendix).
+    """
+    kp, ki, kd, c_f = gains[0], gains[1], gains[2], gains[3]
+    nu, n = J_inv.shape
+    a = np.empty(n)
+    b = np.empty(n)
+    for i in range(n):
+        a[i] = delta[i] * X_e[i] + c_f * (1.0 - delta[i]) * F_e[i]
+        b[i] = delta[i] * V_e[i]
+    for j in range(nu):
+        u = 0.0
+        ud = 0.0
+        for i in range(n):
+            u += J_inv[j, i] * a[i]
+            ud += J_inv[j, i] * b[i]
+        integral[j] += u * dt
+        out[j] = g[j] + kp * u + kd * ud
+    clamp_integral(integral, ki, windup)
+    for j in range(nu):
+        out[j] += ki * integral[j]

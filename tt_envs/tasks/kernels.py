@@ -1,0 +1,125 @@
+"""The task pieces' arithmetic as numba kernels, shared by the task classes and the compiled loop.
+
+Each task object describes itself to the kernels as ``(kind, params)``: an integer and a flat float
+array (``kernel_spec()``). Kinds and parameter layouts are defined here, once.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# Trajectory profiles. SINUSOID params: (A, omega, phase, hold_after); STROKE: (speed, travel).
+SINUSOID, STROKE = 0, 1
+# Surfaces. params: point(3), normal(3), offset, tangent(3), start, length, top, height.
+PLANE, RAMP = 0, 1
+N_SURFACE_PARAMS = 14
+
+
+@njit(cache=True)
+def profile(kind: int, params: np.ndarray, t: float) -> tuple[float, float]:
+    """Scalar desired position and rate of a trajectory profile at time ``t``."""
+    if kind == SINUSOID:
+        a, omega, phase, hold = params[0], params[1], params[2], params[3]
+        if t > hold:
+            return a * (1.0 + math.sin(omega * hold + phase)), 0.0
+        arg = omega * t + phase
+        return a * (1.0 + math.sin(arg)), a * omega * math.cos(arg)
+    speed, travel = params[0], params[1]
+    half = travel / speed
+    tau = max(t, 0.0) % (2.0 * half)
+    if tau < half:
+        return speed * tau, speed
+    return travel - speed * (tau - half), -speed
+
+
+@njit(cache=True)
+def axis_trajectory(kind: int, params: np.ndarray, base: np.ndarray, axis: int, t: float,
+                    x_d: np.ndarray, v_d: np.ndarray) -> None:
+    p, pdot = profile(kind, params, t)
+    for i in range(base.size):
+        x_d[i] = base[i]
+        v_d[i] = 0.0
+    x_d[axis] += p
+    v_d[axis] = pdot
+
+
+@njit(cache=True)
+def _ramp_profile(params: np.ndarray, s: float) -> tuple[float, float]:
+    start, length, top, height = params[10], params[11], params[12], params[13]
+    slope = height / length
+    u = s - start
+    if u <= 0.0:
+        return 0.0, 0.0
+    if u < length:
+        return slope * u, slope
+    u -= length
+    if u <= top:
+        return height, 0.0
+    u -= top
+    if u < length:
+        return height - slope * u, -slope
+    return 0.0, 0.0
+
+
+@njit(cache=True)
+def surface_query(kind: int, params: np.ndarray, p: np.ndarray, v: np.ndarray,
+                  normal_out: np.ndarray) -> tuple[float, float]:
+    """Penetration depth and its rate at tool point ``p`` (velocity ``v``); writes the inward normal."""
+    nx, ny, nz = params[3], params[4], params[5]
+    phi = nx * p[0] + ny * p[1] + nz * p[2] - params[6]
+    if kind == RAMP:
+        s = (params[7] * (p[0] - params[0]) + params[8] * (p[1] - params[1]) + params[9] * (p[2] - params[2]))
+        h, dh = _ramp_profile(params, s)
+        phi += h
+        if dh != 0.0:
+            scale = 1.0 / math.sqrt(1.0 + dh * dh)
+            normal_out[0] = (nx + dh * params[7]) * scale
+            normal_out[1] = (ny + dh * params[8]) * scale
+            normal_out[2] = (nz + dh * params[9]) * scale
+            rate = normal_out[0] * v[0] + normal_out[1] * v[1] + normal_out[2] * v[2]
+            return phi * scale, rate
+    normal_out[0], normal_out[1], normal_out[2] = nx, ny, nz
+    return phi, nx * v[0] + ny * v[1] + nz * v[2]
+
+
+@njit(cache=True)
+def ramp_height(params: np.ndarray, s: float) -> float:
+    return _ramp_profile(params, s)[0]
+
+
+@njit(cache=True)
+def contact_force(params: np.ndarray, depth: float, rate: float, normal: np.ndarray, v_tangent: np.ndarray,
+                  out: np.ndarray) -> float:
+    """Penalty law (see ``PenaltyContact``): writes the force the tool exerts on the surface, returns F_n.
+
+    params: (stiffness, damping, friction, v_eps).
+    """
+    out[0] = 0.0
+    out[1] = 0.0
+    out[2] = 0.0
+    if depth <= 0.0:
+        return 0.0
+    fn = params[0] * depth + params[1] * rate
+    if fn <= 0.0:
+        return 0.0
+    for i in range(3):
+        out[i] = normal[i] * fn
+    mu = params[2]
+    if mu > 0.0:
+        vt2 = v_tangent[0] ** 2 + v_tangent[1] ** 2 + v_tangent[2] ** 2
+        c = mu * fn / math.sqrt(vt2 + params[3] * params[3])
+        for i in range(3):
+            out[i] += c * v_tangent[i]
+    return fn
+
+
+@njit(cache=True)
+def sinusoidal_force(params: np.ndarray, t: float, out: np.ndarray) -> None:
+    """params: (amplitude, frequency, unit direction(3))."""
+    a = params[0] * math.sin(2.0 * math.pi * params[1] * t)
+    out[0] = a * params[2]
+    out[1] = a * params[3]
+    out[2] = a * params[4]
