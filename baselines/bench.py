@@ -12,8 +12,9 @@ Per env, side by side in one run:
   TT, measured through ``env.step`` with one long agent step so the agent-step overhead is amortised;
 * ``env.step`` rate per action mode at the default agent step, and ``gym.make_vec(..., "async")`` with
   2 envs;
-* each control law alone (``controller_cost``), and the laws on synthetic n-joint chains
-  (n = 3 ... 30) with O(n^2) and O(n^3) guides: the paper's computational claim.
+* each control law alone (``controller_cost``: its compiled kernel called from compiled code), and
+  the laws on synthetic n-joint chains (n = 3 ... 30) with O(n^2) and O(n^3) guides: the paper's
+  computational claim.
 
 The headline figures are ratios (ours / raw): machines here are noisy, absolute numbers are context.
 Timings are the best of several repeats.
@@ -114,22 +115,19 @@ def bench_async(env_id: str, n_agent_steps: int) -> float:
 
 
 def bench_law_scaling(sizes: list[int], calls: int, repeats: int) -> dict[str, list[float]]:
-    """Microseconds per call of HC and TT on random well-conditioned n x n chains."""
+    """Microseconds per call of the HC and TT kernels on random well-conditioned n x n chains,
+    called from compiled code (``_Law.kernel_seconds``) so the arithmetic, not Python, is measured."""
     rng = np.random.default_rng(0)
     out: dict[str, list[float]] = {"n": [float(n) for n in sizes], "hybrid": [], "target_tracking": []}
+    gains = {"kp": 1.0, "ki": 1.0, "kd": 1.0, "c1": 1.0, "c2": 1.0}
     for n in sizes:
         J = rng.normal(size=(n, n)) + n * np.eye(n)
         delta = np.ones(n)
         delta[0] = 0.0  # one force direction, as in the paper's tasks
         X_e, V_e, F_e, F_d, g = rng.normal(size=(5, n))
-        hc = HybridControl(delta, {"kp": 1.0, "ki": 1.0, "kd": 1.0, "c1": 1.0, "c2": 1.0})
-        tt = TargetTrackingSerial(delta, {"kp": 1.0, "ki": 1.0, "kd": 1.0, "c1": 1.0, "c2": 1.0})
-        args = (J, X_e, V_e, F_e, F_d, g, 1e-3)
-        for name, law in (("hybrid", hc), ("target_tracking", tt)):
-            def run(law=law, args=args) -> None:
-                for _ in range(calls):
-                    law(*args)
-            out[name].append(best_time(run, repeats) / calls * 1e6)
+        laws = (("hybrid", HybridControl(delta, gains)), ("target_tracking", TargetTrackingSerial(delta, gains)))
+        for name, law in laws:
+            out[name].append(1e6 * law.kernel_seconds(J, X_e, V_e, F_e, F_d, g, 1e-3, n_calls=calls, repeats=repeats))
     return out
 
 
@@ -148,7 +146,7 @@ def plot_scaling(path: Path, scaling: dict[str, list[float]]) -> None:
     ax.loglog(n, ref * (n / n[-1]) ** 3, "k:", lw=0.8, label="O(n^3) guide")
     ax.set_xlabel("joints n")
     ax.set_ylabel("µs per control step")
-    ax.set_title("Control-law cost on synthetic n-joint chains (numpy)")
+    ax.set_title("Control-law cost on synthetic n-joint chains (compiled kernels)")
     ax.legend(fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()

@@ -87,8 +87,10 @@ def cost_section(cost_us: dict[str, float]) -> dict:
     base = min(cost_us.values())
     table = ["| law | µs per control step | relative to the cheapest |", "|---|---|---|"]
     table += [f"| {name} | {us:.2f} | {us / base:.2f} |" for name, us in cost_us.items()]
-    note = ("Each law alone, timed on the same state in this process, best of 5 x 2000 calls "
-            "(numpy; includes every solve or inversion the law needs).")
+    note = ("Each law alone on the same state in this process, best of 5 x 2000 calls: the law's compiled "
+            "kernel called from compiled code (no Python call overhead), including every solve the law "
+            "needs; entries that include matrix work outside the law (an inversion, a forward kinematics) "
+            "are timed from Python and say so in their label.")
     return {"controller_cost_us": cost_us, "markdown_sections": {"Controller cost": "\n".join(table) + "\n\n" + note}}
 
 

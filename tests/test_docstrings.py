@@ -6,8 +6,10 @@ import re
 import pytest
 
 from tt_envs.envs.planar import PlanarWallEnv
+from tt_envs.envs.puma import PumaWallEnv
+from tt_envs.envs.stewart import StewartPlaneEnv
 
-ENVS = [PlanarWallEnv]
+ENVS = [PlanarWallEnv, PumaWallEnv, StewartPlaneEnv]
 
 
 def _table(doc: str, heading: str) -> list[list[str]]:
@@ -24,6 +26,8 @@ def _literal(cell: str):
     cell = cell.strip("`")
     if cell == "None":
         return None
+    if cell in ("True", "False"):
+        return cell == "True"
     if cell.startswith('"'):
         return cell.strip('"')
     return float(cell)

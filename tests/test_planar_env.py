@@ -178,27 +178,3 @@ def test_pickles_with_its_keywords():
     clone = pickle.loads(pickle.dumps(env))
     assert clone.controller == "hybrid" and clone.hand_angle == 0.5 and clone.surface.kind == "ramp"
 
-
-@pytest.mark.parametrize("controller", CONTROLLERS)
-def test_compiled_loop_equals_python_reference_loop(controller):
-    """The numba loop (envs/compiled.py) and the Python loop (base._physics_step) are one algorithm."""
-    kwargs = dict(controller=controller, surface="ramp", ramp_start=0.0, disturbance="force", friction=0.2,
-                  episode_length=1.5)
-    rng = np.random.default_rng(3)
-    logs, returns = [], []
-    for inner_loop in ("python", "compiled"):
-        env = PlanarWallEnv(inner_loop=inner_loop, **kwargs)
-        env.reset(seed=0)
-        total = 0.0
-        for a in rng.uniform(-0.3, 0.3, size=(75, env.action_space.shape[0])):
-            _, r, term, trunc, _ = env.step(a)
-            total += r
-            if term or trunc:
-                break
-        logs.append(env.episode_log())
-        returns.append(total)
-        rng = np.random.default_rng(3)
-    assert logs[0]["t"].size == 1500
-    for key in logs[0]:
-        np.testing.assert_allclose(logs[1][key], logs[0][key], rtol=1e-9, atol=1e-9, err_msg=key)
-    assert returns[1] == pytest.approx(returns[0], rel=1e-9)

@@ -17,6 +17,8 @@ __version__ = "0.1.0"
 
 ENV_IDS = {
     "TargetTrack-Planar-v0": "tt_envs.envs.planar:PlanarWallEnv",
+    "TargetTrack-Stewart-v0": "tt_envs.envs.stewart:StewartPlaneEnv",
+    "TargetTrack-PUMA-v0": "tt_envs.envs.puma:PumaWallEnv",
 }
 
 for _env_id, _entry in ENV_IDS.items():

@@ -187,3 +187,16 @@ def tt_parallel(J_inv, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral
     clamp_integral(integral, ki, windup)
     for j in range(nu):
         out[j] += ki * integral[j]
+
+
+@njit(cache=True)
+def repeat(kind, n_calls, J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev,
+           out) -> None:
+    """Call one law's kernel ``n_calls`` times from compiled code: its cost without Python's call overhead."""
+    for _ in range(n_calls):
+        if kind == HYBRID:
+            hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out)
+        elif kind == TT_SERIAL:
+            tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev, out)
+        else:
+            tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out)

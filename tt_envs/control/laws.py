@@ -131,6 +131,27 @@ class _Law:
         args = [np.ascontiguousarray(a, dtype=float) for a in (X_e, V_e, F_e, F_d, g)]
         return self.compute_into(np.zeros(J.shape[0] if self._output_rows else J.shape[1]), J, *args, float(dt))
 
+    def kernel_seconds(self, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray, F_d: np.ndarray,
+                       g: np.ndarray, dt: float, n_calls: int = 2000, repeats: int = 5) -> float:
+        """Seconds per call of this law's kernel called from compiled code (best of ``repeats``),
+        on copies of the state: the law's own cost, which the paper's claim is about."""
+        import time
+
+        J = np.ascontiguousarray(J, dtype=float)
+        vecs = [np.ascontiguousarray(a, dtype=float) for a in (X_e, V_e, F_e, F_d, g)]
+        n_state = self.state_size(J)
+        out = np.zeros(J.shape[0] if self._output_rows else J.shape[1])
+        axis_w = getattr(self, "axis_weights", np.ones(self.n_task))
+        args = (J, *vecs, float(dt), self.delta, axis_w, self.gain_vector.copy(), self.windup_limit,
+                np.zeros(n_state), np.zeros(self.n_task), np.zeros(1, dtype=np.bool_), out)
+        kernels.repeat(self.kernel_id, 1, *args)  # compile outside the timing
+        best = float("inf")
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            kernels.repeat(self.kernel_id, n_calls, *args)
+            best = min(best, (time.perf_counter() - t0) / n_calls)
+        return best
+
     #: Whether the output has J's row count (parallel law: J_inv is legs x task) or column count.
     _output_rows = False
 

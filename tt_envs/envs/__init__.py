@@ -2,5 +2,7 @@
 
 from tt_envs.envs.base import TargetTrackEnv
 from tt_envs.envs.planar import PlanarWallEnv
+from tt_envs.envs.puma import PumaWallEnv
+from tt_envs.envs.stewart import StewartPlaneEnv
 
-__all__ = ["PlanarWallEnv", "TargetTrackEnv"]
+__all__ = ["PlanarWallEnv", "PumaWallEnv", "StewartPlaneEnv", "TargetTrackEnv"]

@@ -89,7 +89,7 @@ class TargetTrackEnv(gym.Env):
         max_joint_speed: float,
         render_mode: str | None,
         camera: Mapping[str, Any] | None = None,
-        compiled: tuple[Any, Any, Any, np.ndarray] | None = None,
+        compiled: tuple[Any, Any, Any, np.ndarray, tuple] | None = None,
     ):
         self.model = model
         self.data = mujoco.MjData(model)
@@ -163,7 +163,7 @@ class TargetTrackEnv(gym.Env):
         self._obs = np.zeros(n_obs)
 
         # The compiled inner loop (envs/compiled.py), when the robot provides njit hooks
-        # (sense, pose_error, task_wrench, sense_params); otherwise the Python loop runs.
+        # (sense, pose_error, task_wrench, sense_params, extra); otherwise the Python loop runs.
         self.law.prepare(self.law.state_size(self._J))
         self._compiled_hooks = compiled
         self._inner_loop = None
@@ -271,7 +271,7 @@ class TargetTrackEnv(gym.Env):
         from tt_envs.control.laws import TargetTrackingSerial
         from tt_envs.envs.compiled import make_inner_loop
 
-        sense, pose_error, task_wrench, sense_params = self._compiled_hooks
+        sense, pose_error, task_wrench, sense_params, extra = self._compiled_hooks
         self._inner_loop = make_inner_loop(sense, pose_error, task_wrench)
         m, d, law, log = self.model, self.data, self.law, self._log
         traj, surf = self.trajectory, self.surface
@@ -280,7 +280,8 @@ class TargetTrackEnv(gym.Env):
         axis_w = law.axis_weights if isinstance(law, TargetTrackingSerial) else np.ones(self.n_task)
         self._inner_args = (
             self.dt_physics, m._address, d._address, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xipos,
-            np.asarray(sense_params, dtype=float), self._x, self._v, self._J, self._g, self._tool_pos, self._tool_vel,
+            np.asarray(sense_params, dtype=float), extra,
+            self._x, self._v, self._J, self._g, self._tool_pos, self._tool_vel,
             traj.kernel_kind, traj.params, traj.base, traj.axis, self._x_d, self._v_d,
             self.delta, self.force_mask, self._X_e, self._V_e, self._F, self._F_e, self.desired_force,
             s_kind, s_params, self._normal, self._v_t, self._f_world, self._f_on_tool, self.contact.params,
@@ -417,28 +418,32 @@ class TargetTrackEnv(gym.Env):
 
     # ------------------------------------------------------ controller cost
     def _cost_laws(self) -> dict[str, Any]:
-        """Label -> zero-argument callable computing one control step from the current buffers.
+        """Label -> what one control step of each law the paper compares (HC and TT) costs.
 
-        Each robot returns one entry per law the paper compares (HC and TT), built with that law's
-        nominal gains and including every matrix operation the law needs (a solve, an inversion).
+        A value is either ``(law, J)``, a law object with its nominal gains and the matrix it takes
+        (timed as its compiled kernel, so Python's call overhead does not hide the difference), or a
+        zero-argument callable that computes one control step from the current buffers, including any
+        matrix work outside the law (an inversion, a forward kinematics), timed from Python.
         """
         return {}
 
     def controller_cost(self, n_calls: int = 2000, repeats: int = 5) -> dict[str, float]:
-        """Mean wall-clock microseconds per control step of each law alone (best of ``repeats``).
-
-        Times the laws of :meth:`_cost_laws` on the current state, in this process, one after the
-        other, so their ratio is meaningful even on a noisy machine.
-        """
+        """Mean wall-clock microseconds per control step of each law alone (best of ``repeats``),
+        on the current state, in this process, one after the other (see :meth:`_cost_laws`)."""
         import time
 
         out: dict[str, float] = {}
-        for label, fn in self._cost_laws().items():
+        for label, item in self._cost_laws().items():
+            if isinstance(item, tuple):
+                law, J = item
+                out[label] = 1e6 * law.kernel_seconds(J, self._X_e, self._V_e, self._F_e, self.desired_force,
+                                                      self._g, self.dt_physics, n_calls=n_calls, repeats=repeats)
+                continue
             best = math.inf
             for _ in range(repeats):
                 t0 = time.perf_counter()
                 for _ in range(n_calls):
-                    fn()
+                    item()
                 best = min(best, (time.perf_counter() - t0) / n_calls)
             out[label] = best * 1e6
         return out

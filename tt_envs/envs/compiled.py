@@ -7,9 +7,13 @@ as the Python loop for every law, surface and trajectory. It is the Python loop 
 
 A robot opts in by providing three njit functions (see ``envs/planar.py``)::
 
-    sense(params, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel)   # fill the task state
-    pose_error(x_d, x, out)                                           # X^d - X^a
-    task_wrench(f_world, out)                                         # world force -> task wrench
+    sense(params, extra, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel)   # fill the task state
+    pose_error(x_d, x, out, extra)                                           # X^d - X^a
+    task_wrench(f_world, out)                                                # world force -> task wrench
+
+``params`` is a flat float array and ``extra`` a tuple of arrays (views onto MuJoCo's data, scratch
+buffers) that the robot chooses; ``m`` and ``d`` are the ``mjModel*``/``mjData*`` addresses, for
+calls into MuJoCo such as ``mj_jacSite``.
 
 ``make_inner_loop`` compiles one loop per robot (once per process, on first use).
 """
@@ -47,6 +51,9 @@ mj_step2.argtypes, mj_step2.restype = [ctypes.c_int64, ctypes.c_int64], None
 mj_applyFT = _lib.mj_applyFT
 mj_applyFT.argtypes = [ctypes.c_int64] * 5 + [ctypes.c_int, ctypes.c_int64]
 mj_applyFT.restype = None
+mj_jacSite = _lib.mj_jacSite  # (m, d, jacp, jacr, site): for robots whose J comes from MuJoCo
+mj_jacSite.argtypes = [ctypes.c_int64] * 4 + [ctypes.c_int]
+mj_jacSite.restype = None
 
 _CACHE: dict[tuple[Callable, Callable, Callable], Callable] = {}
 
@@ -59,7 +66,7 @@ def make_inner_loop(sense: Callable, pose_error: Callable, task_wrench: Callable
 
     @njit
     def inner_loop(k0, k1, t, dt, m, d, qpos, qvel, ctrl, qfrc_applied, xipos,
-                   sense_params, x, v, J, g, tool_pos, tool_vel,
+                   sense_params, extra, x, v, J, g, tool_pos, tool_vel,
                    traj_kind, traj_params, traj_base, traj_axis, x_d, v_d,
                    delta, force_mask, X_e, V_e, F, F_e, F_d,
                    surf_kind, surf_params, normal, v_t, f_world, f_on_tool, contact_params,
@@ -70,9 +77,9 @@ def make_inner_loop(sense: Callable, pose_error: Callable, task_wrench: Callable
         nu = tau.size
         for k in range(k0, k1):
             mj_step1(m, d)
-            sense(sense_params, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel)
+            sense(sense_params, extra, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel)
             axis_trajectory(traj_kind, traj_params, traj_base, traj_axis, t, x_d, v_d)
-            pose_error(x_d, x, X_e)
+            pose_error(x_d, x, X_e, extra)
             for i in range(n):
                 X_e[i] *= delta[i]
                 V_e[i] = (v_d[i] - v[i]) * delta[i]

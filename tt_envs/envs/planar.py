@@ -268,7 +268,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
             force_scale=desired_force if force_scale is None else force_scale,
             divergence_penalty=divergence_penalty, max_joint_speed=max_joint_speed, render_mode=render_mode,
             camera={"lookat": np.array([0.45, 0.0, 0.0]), "distance": 2.2, "azimuth": 90.0, "elevation": -90.0},
-            compiled=(_sense_kernel, _pose_error_kernel, _task_wrench_kernel, self.arm.params)
+            compiled=(_sense_kernel, _pose_error_kernel, _task_wrench_kernel, self.arm.params, (np.zeros(1),))
             if inner_loop == "compiled" else None,
         )
 
@@ -308,17 +308,16 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         self._tool_vel[0], self._tool_vel[1] = self._v[0], self._v[1]
 
     def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-        _pose_error_kernel(x_d, x, out)
+        _pose_error_kernel(x_d, x, out, ())
 
     def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
         _task_wrench_kernel(f_world, out)
 
     def _cost_laws(self) -> dict[str, Any]:
-        args = (self._J, self._X_e, self._V_e, self._F_e, self.desired_force, self._g, self.dt_physics)
         hc = HybridControl(SELECTIONS["hybrid"], NOMINAL_GAINS["hybrid"], windup_limit=TORQUE_LIMIT)
         tt = TargetTrackingSerial(SELECTIONS["target_tracking"], NOMINAL_GAINS["target_tracking"],
                                   axis_weights=TT_AXIS_WEIGHTS)
-        return {"hybrid": lambda: hc(*args), "target_tracking": lambda: tt(*args)}
+        return {"hybrid": (hc, self._J), "target_tracking": (tt, self._J)}
 
     @property
     def observation_layout(self) -> list[tuple[str, int, str]]:
@@ -327,7 +326,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
 
 # The compiled loop's hooks (envs/compiled.py); the Python hooks above do the same.
 @njit(cache=True)
-def _sense_kernel(p, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:
+def _sense_kernel(p, extra, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:
     planar_fk(p, qpos, x)
     planar_jacobian(p, qpos, J)
     planar_gravity(p, qpos, g)
@@ -341,7 +340,7 @@ def _sense_kernel(p, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:
 
 
 @njit(cache=True)
-def _pose_error_kernel(x_d, x, out) -> None:
+def _pose_error_kernel(x_d, x, out, extra) -> None:
     out[0] = x_d[0] - x[0]
     out[1] = x_d[1] - x[1]
     e = x_d[2] - x[2]

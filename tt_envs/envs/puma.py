@@ -1,0 +1,401 @@
+"""``TargetTrack-PUMA-v0``: the paper's 6-DOF PUMA presses a wall while its hand moves up and down it."""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium.utils import EzPickle
+from numba import njit
+
+from tt_envs.control.laws import HybridControl, TargetTrackingSerial
+from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive, reject_unknown
+from tt_envs.envs.compiled import mj_jacSite
+from tt_envs.robots.puma import (
+    PumaArm,
+    gravity_from_subtrees,
+    matrix_to_rotvec,
+    matrix_to_rotvec_into,
+    rotvec_to_matrix,
+    rotvec_to_matrix_into,
+)
+from tt_envs.tasks.surfaces import PenaltyContact, Plane
+from tt_envs.tasks.trajectories import AxisTrajectory, Sinusoid
+
+#: Start configuration: Table 4's zero position with joint 5 turned +90 deg, so the hand (the tool,
+#: along joint 6's axis) points along +x into the wall. At q = 0 axes 4 and 6 are collinear (a wrist
+#: singularity, HC's J^-1 does not exist); here they are 90 deg apart, the elbow is bent 90 deg (far
+#: from the stretched-arm singularity) and the wrist centre is 0.43 m off joint 1's axis.
+Q_START = (0.0, 0.0, 0.0, 0.0, math.pi / 2, 0.0)
+
+#: ``delta`` (1 = position, 0 = force) of each controller keyword, over ``[x, y, z, rx, ry, rz]``.
+SELECTIONS = {
+    "target_tracking": (0.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    "hybrid": (0.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    "position": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    "force": (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+}
+
+#: The paper's PUMA gains (Figs. 6-7; configs/gains/puma.yaml records them and a test keeps both equal).
+NOMINAL_GAINS: dict[str, dict[str, float]] = {
+    "hybrid": {"kp": 6.0e3, "ki": 3.0e2, "kd": 4.0e2, "c1": 1.67e-2, "c2": 3.33e-3},
+    "target_tracking": {"kp": 1.0e2, "ki": 1.0, "kd": 2.0e-1, "c1": 2.0e3, "c2": 1.0e1},
+}
+NOMINAL_GAINS["position"] = dict(NOMINAL_GAINS["hybrid"])
+NOMINAL_GAINS["force"] = dict(NOMINAL_GAINS["hybrid"])
+#: The gains an action addresses per controller (the others have no effect under that S).
+ACTION_GAINS = {
+    "hybrid": ("kp", "ki", "kd", "c1", "c2"),
+    "target_tracking": ("kp", "ki", "kd", "c1", "c2"),
+    "position": ("kp", "ki", "kd"),
+    "force": ("c1", "c2"),
+}
+#: TT's virtual spring and damper per task axis, relative to ``c1``, ``c2`` (the paper's C_A).
+TT_AXIS_WEIGHTS = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+#: Motor torque limits (N m), the actuators' ctrlrange in assets/puma.xml (Table 4 gives none):
+#: 2.5x the largest static gravity torque (121 N m, joint 2 at the start) on joints 1-3 and 13x the
+#: wrist's (4.5 N m, joint 5) on joints 4-6. With the paper's gains they bind only in the first 3 ms,
+#: when both laws push ~1000 N into the wall (force gain 100 x the initial 10 N error); after 0.1 s
+#: the largest torque is ~130 N m (joint 2).
+TORQUE_LIMITS = (300.0, 300.0, 300.0, 60.0, 60.0, 60.0)
+#: Joint armature (kg m^2) in assets/puma.xml: rotor inertia on the wrist only (see the class docstring).
+ARMATURE = (0.0, 0.0, 0.0, 0.4, 0.4, 0.4)
+
+
+class PumaWallEnv(TargetTrackEnv, EzPickle):
+    r"""The paper's PUMA pressing a wall (Table 4 arm; Table 5, Figs. 6-7).
+
+    The arm is Table 4 in zero-position notation (``assets/puma.xml``, kinematics in
+    :mod:`tt_envs.robots.puma`): six revolute joints, lengths converted from inches, link 3's
+    inertia corrected to a physical one (``I_yy`` 1.585 -> 1.439), a rotor inertia of 0.4 kg m^2
+    on each wrist joint (see Model below), torque motors limited to ``TORQUE_LIMITS``
+    (+-300 N m on joints 1-3, +-60 N m on 4-6), gravity -9.81 along z and the same gravity
+    compensation ``g(q)`` for every controller. Joint 1 is at the world origin.
+
+    **Start pose** ``Q_START = (0, 0, 0, 0, pi/2, 0)``: ``q = 0`` is a wrist singularity (axes 4 and
+    6 collinear, HC's ``J^-1`` does not exist), so joint 5 is turned 90 deg and the hand, which lies
+    along joint 6's axis, points along +x. Axes 4 and 6 are then 90 deg apart, the elbow is bent
+    90 deg and the wrist centre is 0.43 m from joint 1's axis (``cond(J) = 8.9`` with lengths in m).
+    The tool point starts at ``(0.5588, 0.254, -0.4318)`` m.
+
+    **Task.** A wall normal to x (inward normal +x) through the start tool point, so the tool
+    touches it at ``t = 0`` with zero force: a penalty contact ``F_n = k depth + b depth_rate``
+    applied by the environment (MuJoCo's contacts are off; the wall geom is visual). Task vector
+    ``[x, y, z, rx, ry, rz]`` (tool point; rotation vector of the hand rotation, world frame),
+    velocities ``[v; omega]``, wrench ``[f; m]`` the tool exerts on the wall (a point contact: no
+    moment about the tool point). Selection ``S = diag(0, 1, 1, 1, 1, 1)`` for HC and TT: x is
+    force-controlled to ``desired_force`` (10 N); z follows
+    ``z0 + A (1 + sin(2 pi t / T - pi/2))`` for ``t <= hold_after`` (12 s) and holds ``z0 + 2A``
+    after (3 s, at rest: 12 s is 1.5 periods of ``T = 8`` s, the planar experiment's ``pi t / 4``);
+    ``A = 0.1`` m (a 0.2 m stroke; the paper gives no amplitude). x is the wall, y and the
+    orientation are held at the start pose. The orientation error is the rotation vector of
+    ``R_d R_a^T`` (world frame, the angular-velocity convention of ``[v; omega]``).
+
+    **Controllers.** ``hybrid``: Raibert-Craig HC, Eq. 4 (one 6x6 solve with ``J`` per step);
+    ``target_tracking``: TT, Eq. 5 (``J^T`` only), both with the paper's PUMA gains
+    (``NOMINAL_GAINS``, also in ``configs/gains/puma.yaml``) and TT's virtual spring and damper
+    equal on all six axes (``TT_AXIS_WEIGHTS``: the paper's scalar ``c1``, ``c2`` on the
+    orientation too; with the wrist's rotor inertia the 2000 N m/rad spring is a 70 rad/s mode,
+    well inside the 1 ms step). ``position`` and ``force`` are HC with ``S = I`` and ``S = 0``.
+    ``J`` is read from MuJoCo (``mj_jacSite`` at site ``tool``) each step; it equals Eq. 9 of
+    :class:`~tt_envs.robots.puma.PumaArm` (tested), as does ``g(q)``.
+
+    **Model notes.** The wrist joints carry 0.4 kg m^2 of armature (about twice the PUMA 560's
+    reflected wrist-rotor inertias, 0.17-0.19 kg m^2): HC's joint-space ``Kd = 400`` on joint 6's
+    bare 0.01 kg m^2 gives ``dt Kd / I = 40`` at the 1 ms explicit step (stable needs < 2; measured:
+    unstable below 0.2 kg m^2). With 0.4 it is 0.98 on the lightest joint. Joints 1-3 carry none
+    (Table 4 only). The wall keywords' defaults (1e4 N/m, 30 N s/m) sit inside the window both
+    paper gain sets tolerate (measured, 2 s runs): HC needs some wall damping (its force loop
+    ``(1 + Kp c1) k`` has no rate term; ``b = 0`` loses contact), TT's ``Kd dF_e/dt`` feeds back
+    ``Kd b`` kg of (one-step-delayed) acceleration against x's 21 kg task mass (``b >= 100`` N s/m
+    diverges) and ``Kd k`` N s/m of damping (``k >= 1e5`` N/m diverges at ``b = 30``).
+
+    The inner controller runs every physics step (``physics_dt``, 1 ms); the agent acts every
+    ``agent_dt`` (20 ms).
+
+    ## Action Space
+    ``Box(-1, 1, (k,), float32)``, one entry per gain of the chosen controller (``env.unwrapped.
+    action_gains``): hybrid and target_tracking ``[kp, ki, kd, c1, c2]``, position ``[kp, ki, kd]``,
+    force ``[c1, c2]`` (the force loop's gains are ``kp c1`` and ``ki c2``). Gains for the agent step
+    are ``K = K0 * 10 ** (a * gain_decades)``: ``a = 0`` is exactly the nominal controller.
+    Non-finite actions or a wrong shape raise ``ValueError``; values outside [-1, 1] are clipped.
+
+    ## Observation Space
+    ``Box(-inf, inf, (57 + k,), float32)``; blocks in order (``env.unwrapped.observation_layout``):
+
+    | block | size | meaning |
+    |---|---|---|
+    | X_e | 6 | pose error ``S (X^d - X^a)`` (m, rad), zero in force directions |
+    | V_e | 6 | velocity error ``S (V^d - V^a)`` (m/s, rad/s) |
+    | F_e | 6 | force error ``(I - S)(F^d - F^a)`` (N, N m), zero in position directions |
+    | x | 6 | actual pose ``[x, y, z, rx, ry, rz]`` of the tool (m; rotation vector, rad) |
+    | x_des | 6 | desired pose (equals actual in force directions) |
+    | f | 6 | measured wrench the tool exerts on the wall ``[F_x, F_y, F_z, M_x, M_y, M_z]`` |
+    | f_des | 6 | desired wrench (equals measured in position directions) |
+    | qpos | 6 | joint angles (rad) |
+    | qvel | 6 | joint rates (rad/s) |
+    | phase | 3 | ``sin``, ``cos`` of the trajectory phase; ``t / episode_length`` |
+    | gains | k | current ``log10(K / K0)`` of each action gain |
+
+    ## Rewards
+    Per agent step, summed over its physics steps ``k`` (``dt = physics_dt``)::
+
+        reward_position = -position_weight * sum_k dt ||S X_e(t_k)|| / position_scale
+        reward_force    = -force_weight    * sum_k dt ||(I-S) F_e(t_k)|| / force_scale
+        reward = reward_position + reward_force
+
+    so the episode return is exactly minus the weighted error integral. Both terms are in ``info``.
+
+    ## Episode End
+    Truncated at ``episode_length``. Terminated if the simulation diverges (MuJoCo's bad-qacc
+    warning, a non-finite state or a joint faster than ``max_joint_speed``): the step's reward is
+    ``-divergence_penalty`` and ``info["diverged"]`` is True.
+
+    ## Info
+    ``time``, ``x``, ``x_des``, ``f``, ``f_des`` (at the last physics step), ``selection`` (delta),
+    ``gains``, ``reward_position``, ``reward_force``, ``in_contact``, ``contact_fraction``,
+    ``diverged``; at the episode's end also ``episode_metrics`` (paper error functions).
+
+    ## Arguments
+    | keyword | default | meaning |
+    |---|---|---|
+    | controller | ``"target_tracking"`` | also ``"hybrid"``, ``"position"`` (HC, S = I), ``"force"`` (HC, S = 0) |
+    | gains | ``None`` | dict overriding nominal gains (names as in ``NOMINAL_GAINS``) |
+    | desired_force | 10.0 | N along the wall's inward normal (+x) |
+    | trajectory_amplitude | 0.1 | m (A), 0 to 0.2; the z stroke is 2A upward |
+    | trajectory_period | 8.0 | s (T) |
+    | hold_after | 12.0 | s; z is held from then on |
+    | wall_stiffness | 1.0e4 | N/m |
+    | wall_damping | 30.0 | N s/m |
+    | friction | 0.0 | Coulomb coefficient |
+    | episode_length | 15.0 | s |
+    | physics_dt | 0.001 | s |
+    | agent_dt | 0.02 | s, a whole multiple of ``physics_dt``; ``episode_length`` gives one decision per episode |
+    | action_mode | ``"gains"`` | only ``"gains"`` so far |
+    | gain_decades | 1.0 | decades of gain per unit action |
+    | position_weight, force_weight | 1.0, 1.0 | reward weights |
+    | position_scale | 0.01 | m (and rad) that count as one unit of position error |
+    | force_scale | ``None`` | N that count as one unit of force error; ``None``: ``desired_force`` |
+    | divergence_penalty | 100.0 | reward of the step on which the simulation diverged |
+    | max_joint_speed | 100.0 | rad/s above which the simulation counts as diverged |
+    | render_mode | ``None`` | ``"human"`` or ``"rgb_array"`` |
+    | inner_loop | ``"compiled"`` | ``"compiled"`` (numba, envs/compiled.py) or ``"python"`` (the reference loop) |
+    """
+
+    axis_names = ("x", "y", "z", "rx", "ry", "rz")
+
+    def __init__(
+        self,
+        controller: str = "target_tracking",
+        gains: dict[str, float] | None = None,
+        desired_force: float = 10.0,
+        trajectory_amplitude: float = 0.1,
+        trajectory_period: float = 8.0,
+        hold_after: float = 12.0,
+        wall_stiffness: float = 1.0e4,
+        wall_damping: float = 30.0,
+        friction: float = 0.0,
+        episode_length: float = 15.0,
+        physics_dt: float = 0.001,
+        agent_dt: float = 0.02,
+        action_mode: str = "gains",
+        gain_decades: float = 1.0,
+        position_weight: float = 1.0,
+        force_weight: float = 1.0,
+        position_scale: float = 0.01,
+        force_scale: float | None = None,
+        divergence_penalty: float = 100.0,
+        max_joint_speed: float = 100.0,
+        render_mode: str | None = None,
+        inner_loop: str = "compiled",
+        **unknown: Any,
+    ):
+        reject_unknown(type(self).__name__, unknown, list(self._keywords()))
+        kwargs = {k: v for k, v in locals().items() if k in self._keywords()}
+        EzPickle.__init__(self, **kwargs)
+        check_choice("controller", controller, list(SELECTIONS))
+        check_choice("action_mode", action_mode, ["gains"])
+        check_choice("inner_loop", inner_loop, ["compiled", "python"])
+        desired_force = check_positive("desired_force", desired_force)
+        physics_dt = check_positive("physics_dt", physics_dt)
+        if physics_dt > 0.005:
+            raise ValueError(f"physics_dt={physics_dt!r} is too coarse for the 1 kHz inner loop; use <= 0.005 s")
+        amplitude = check_positive("trajectory_amplitude", trajectory_amplitude, allow_zero=True)
+        if amplitude > 0.2:
+            raise ValueError(f"trajectory_amplitude={trajectory_amplitude!r} must be <= 0.2 m (the stroke is 2 A; "
+                             "larger ones reach toward the wrist singularity)")
+
+        self.arm = PumaArm()
+        self.controller = controller
+        delta = np.array(SELECTIONS[controller])
+
+        nominal = dict(NOMINAL_GAINS[controller])
+        if gains is not None:
+            if not isinstance(gains, dict):
+                raise ValueError(f"gains={gains!r} must be a dict of gain name -> value")
+            bad = set(gains) - set(nominal)
+            if bad:
+                raise ValueError(f"unknown gain(s) {sorted(bad)}; allowed: {sorted(nominal)}")
+            nominal.update({k: float(v) for k, v in gains.items()})
+        if controller == "target_tracking":
+            law = TargetTrackingSerial(delta, nominal, windup_limit=5.0 * desired_force,
+                                       axis_weights=TT_AXIS_WEIGHTS)
+        else:
+            law = HybridControl(delta, nominal, windup_limit=max(TORQUE_LIMITS))
+        self.action_gains = ACTION_GAINS[controller]
+
+        q_start = np.array(Q_START)
+        x_start = self.arm.pose(q_start)
+        self.wall_x = float(x_start[0])
+        profile = Sinusoid(amplitude=amplitude,
+                           omega=2 * math.pi / check_positive("trajectory_period", trajectory_period),
+                           phase=-math.pi / 2, hold_after=check_positive("hold_after", hold_after, allow_zero=True))
+        traj = AxisTrajectory(x_start, axis=2, profile=profile)
+        surf = Plane(np.array([self.wall_x, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
+        contact = PenaltyContact(stiffness=check_positive("wall_stiffness", wall_stiffness),
+                                 damping=check_positive("wall_damping", wall_damping, allow_zero=True),
+                                 friction=check_positive("friction", friction, allow_zero=True))
+
+        with resources.as_file(resources.files("tt_envs") / "assets" / "puma.xml") as path:
+            model = mujoco.MjModel.from_xml_path(str(path))
+        model.opt.timestep = physics_dt
+        model.geom_pos[model.geom("wall").id] = (self.wall_x + 0.01, x_start[1], x_start[2] + amplitude)
+        tool_body = model.body("link6").id
+        self._tool_site = model.site("tool").id
+
+        super().__init__(
+            model=model, delta=delta, law=law, nominal_gains=nominal, action_gains=self.action_gains,
+            trajectory=traj, desired_force=desired_force * np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]), surface=surf,
+            contact=contact, tool_body=tool_body, disturbance=None, disturbance_body=tool_body,
+            q_start=q_start, episode_length=episode_length, agent_dt=agent_dt, gain_decades=gain_decades,
+            position_weight=position_weight, force_weight=force_weight, position_scale=position_scale,
+            force_scale=desired_force if force_scale is None else force_scale,
+            divergence_penalty=divergence_penalty, max_joint_speed=max_joint_speed, render_mode=render_mode,
+            camera={"lookat": np.array([0.3, 0.25, -0.35]), "distance": 2.0, "azimuth": 60.0, "elevation": -20.0},
+        )
+        self._bind_buffers()
+        if inner_loop == "compiled":
+            extra = (self._site_pos, self.data.site_xmat[self._tool_site], self._axes, self._anchors,
+                     self._subtree_com, self._subtree_mass, self._g_tmp, self._Rd, self._rd_key, self._E,
+                     self._e_rot)
+            self._compiled_hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel,
+                                    np.array([self._tool_site, self._g_mag], dtype=float), extra)
+
+    def _bind_buffers(self) -> None:
+        """Views onto MuJoCo's arrays and scratch buffers for the 1 kHz loop, made once."""
+        m, d, s = self.model, self.data, self._tool_site
+        links = [m.body(f"link{i}").id for i in range(1, 7)]
+        if links != list(range(links[0], links[0] + 6)) or list(m.jnt_bodyid) != links:
+            raise RuntimeError("assets/puma.xml: expected bodies link1..link6 in order, one hinge each")
+        self._jacp, self._jacr = self._J[:3], self._J[3:]  # mj_jacSite writes straight into J
+        self._site_pos = d.site_xpos[s]
+        self._Ra = d.site_xmat[s].reshape(3, 3)
+        self._RaT = self._Ra.T
+        self._x_pos, self._x_rot = self._x[:3], self._x[3:]
+        self._v_lin = self._v[:3]
+        self._axes, self._anchors = d.xaxis, d.xanchor
+        self._subtree_com = d.subtree_com[links[0]:links[0] + 6]
+        self._subtree_mass = m.body_subtreemass[links[0]:links[0] + 6].copy()
+        self._g_mag = float(-m.opt.gravity[2])
+        if np.any(m.opt.gravity[:2] != 0.0):
+            raise RuntimeError("assets/puma.xml: gravity must act along world z")
+        self._g_tmp = np.zeros((6, 3))
+        self._Rd = np.eye(3)
+        self._rd_key = np.full(3, np.nan)  # the rotation vector _Rd was made from
+        self._E = np.zeros((3, 3))
+        self._e_rot = np.zeros(3)
+
+    @classmethod
+    def _keywords(cls) -> tuple[str, ...]:
+        code = cls.__init__.__code__
+        return code.co_varnames[1:code.co_argcount + code.co_kwonlyargcount]
+
+    # ------------------------------------------------------------- hooks
+    def _sense(self) -> None:
+        m, d = self.model, self.data
+        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self._tool_site)
+        np.matmul(self._J, d.qvel, out=self._v)
+        self._x_pos[:] = self._site_pos
+        matrix_to_rotvec(self._Ra, self._x_rot)
+        gravity_from_subtrees(self._axes, self._anchors, self._subtree_com, self._subtree_mass, self._g_mag,
+                              self._g_tmp, self._g)
+        self._tool_pos[:] = self._site_pos
+        self._tool_vel[:] = self._v_lin
+
+    def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+        """Position difference and the rotation vector of ``R_d R_a^T`` (world frame).
+
+        ``R_a`` is the tool's current rotation, sensed with ``x`` (the base class always passes
+        ``x = self._x``); ``R_d`` is rebuilt from ``x_d[3:]`` only when that changes.
+        """
+        out[0], out[1], out[2] = x_d[0] - x[0], x_d[1] - x[1], x_d[2] - x[2]
+        key = self._rd_key
+        if x_d[3] != key[0] or x_d[4] != key[1] or x_d[5] != key[2]:
+            key[0], key[1], key[2] = x_d[3], x_d[4], x_d[5]
+            rotvec_to_matrix(key, self._Rd)
+        np.matmul(self._Rd, self._RaT, out=self._E)
+        e = matrix_to_rotvec(self._E, self._e_rot)
+        out[3], out[4], out[5] = e[0], e[1], e[2]
+
+    def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
+        # A point contact at the tool point: the force itself, no moment about the point.
+        out[0], out[1], out[2] = f_world[0], f_world[1], f_world[2]
+        out[3] = out[4] = out[5] = 0.0
+
+    def _cost_laws(self) -> dict[str, Any]:
+        hc = HybridControl(SELECTIONS["hybrid"], NOMINAL_GAINS["hybrid"], windup_limit=max(TORQUE_LIMITS))
+        tt = TargetTrackingSerial(SELECTIONS["target_tracking"], NOMINAL_GAINS["target_tracking"],
+                                  windup_limit=5.0 * float(self.desired_force[0]), axis_weights=TT_AXIS_WEIGHTS)
+        return {"hybrid": (hc, self._J), "target_tracking": (tt, self._J)}
+
+    @property
+    def observation_layout(self) -> list[tuple[str, int, str]]:
+        return list(self._obs_layout)
+
+
+# The compiled loop's hooks (envs/compiled.py): the Python hooks above, statement for statement.
+@njit  # not cached: it calls MuJoCo through a ctypes pointer, which numba cannot cache
+def _sense_kernel(p, extra, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:
+    site_pos, site_mat, axes, anchors, subtree_com, subtree_mass, g_tmp = extra[:7]
+    jacp = J[0:3]
+    jacr = J[3:6]
+    mj_jacSite(m, d, jacp.ctypes.data, jacr.ctypes.data, int(p[0]))
+    for i in range(6):
+        acc = 0.0
+        for j in range(6):
+            acc += J[i, j] * qvel[j]
+        v[i] = acc
+    for i in range(3):
+        x[i] = site_pos[i]
+    matrix_to_rotvec_into(site_mat.reshape(3, 3), x[3:6])
+    gravity_from_subtrees(axes, anchors, subtree_com, subtree_mass, p[1], g_tmp, g)
+    for i in range(3):
+        tool_pos[i] = site_pos[i]
+        tool_vel[i] = v[i]
+
+
+@njit(cache=True)
+def _pose_error_kernel(x_d, x, out, extra) -> None:
+    Ra = extra[1].reshape(3, 3)
+    Rd, key, E, e_rot = extra[7], extra[8], extra[9], extra[10]
+    for i in range(3):
+        out[i] = x_d[i] - x[i]
+    if x_d[3] != key[0] or x_d[4] != key[1] or x_d[5] != key[2]:
+        key[0], key[1], key[2] = x_d[3], x_d[4], x_d[5]
+        rotvec_to_matrix_into(key, Rd)
+    for i in range(3):
+        for j in range(3):
+            E[i, j] = Rd[i, 0] * Ra[j, 0] + Rd[i, 1] * Ra[j, 1] + Rd[i, 2] * Ra[j, 2]  # R_d R_a^T
+    matrix_to_rotvec_into(E, e_rot)
+    for i in range(3):
+        out[3 + i] = e_rot[i]
+
+
+@njit(cache=True)
+def _task_wrench_kernel(f_world, out) -> None:
+    for i in range(3):
+        out[i] = f_world[i]
+        out[3 + i] = 0.0

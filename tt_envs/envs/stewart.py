@@ -1,0 +1,501 @@
+"""``TargetTrack-Stewart-v0``: a Stewart platform presses a plane while its centre slides along x."""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium.utils import EzPickle
+
+from tt_envs.control.laws import HybridControl, TargetTrackingParallel
+from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive, reject_unknown
+from tt_envs.robots.stewart import (
+    GRAVITY,
+    ForwardKinematics,
+    LegMasses,
+    StewartPlatform,
+    euler_rate_matrix,
+    euler_xyz,
+    invert_kernel,
+    rotation_exp,
+    rotation_xyz,
+)
+from tt_envs.tasks.surfaces import PenaltyContact, Plane
+from tt_envs.tasks.trajectories import AxisTrajectory, Sinusoid
+
+#: The plane z = PLANE_Z (inward normal +z: the platform pushes it upward); H starts on it.
+PLANE_Z = 1.0
+
+#: ``delta`` (1 = position, 0 = force) over ``[x, y, z, rx, ry, rz]``: the appendix's S.
+PAPER_SELECTION = (1.0, 1.0, 0.0, 1.0, 1.0, 1.0)
+SELECTIONS = {
+    "target_tracking": PAPER_SELECTION,
+    "hybrid": PAPER_SELECTION,
+    "position": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+}
+#: Why there is no pure force controller here (the planar env has one).
+FORCE_REJECTED = (
+    "controller='force' is not offered for the Stewart platform: with S = 0 every axis is force-"
+    "controlled, but a frictionless plane can only push along z, so x, y and the three rotations "
+    "would have no feedback at all (the platform floats). Choose one of {allowed}."
+)
+
+#: Nominal gains. TT: the paper's appendix (Kp = 100, Kd = 10, Ki = 1, c_F = -0.05 written with the
+#: reaction force; our F is the wrench the tool exerts, F_ours = -F_paper for both F^d and F^a, so
+#: F_e flips sign and c_f = +0.05 m/N). HC: the paper gives none; we keep TT's position loop
+#: (kp, kd, ki identical, so the two laws differ only in how the force error enters) and choose
+#: c1 = c2 = c_f * sum_i w_iz^2 (home) = 0.05 * 4.696 = 0.235, so that HC's force loop has at the home
+#: pose the same proportional and integral gain (wrench per N of F_e) as TT's virtual displacement
+#: c_f F_e mapped through Kp J^-T J^-1. configs/gains/stewart.yaml repeats these (a test checks).
+NOMINAL_GAINS: dict[str, dict[str, float]] = {
+    "target_tracking": {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c_f": 0.05},
+    "hybrid": {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c1": 0.235, "c2": 0.235},
+}
+NOMINAL_GAINS["position"] = dict(NOMINAL_GAINS["hybrid"])
+ACTION_GAINS = {
+    "target_tracking": ("kp", "ki", "kd", "c_f"),
+    "hybrid": ("kp", "ki", "kd", "c1", "c2"),
+    "position": ("kp", "ki", "kd"),
+}
+#: Anti-windup: the integral term alone never exceeds this leg force (N).
+WINDUP_LIMIT = 200.0
+#: Masses of the MJCF (assets/stewart.xml), used by the gravity compensation; a test checks them.
+PLATFORM_MASS = 2.0
+LEG_MASSES = LegMasses(cylinder=0.3, cylinder_com=0.3, rod=0.15, rod_com=0.3)
+
+
+class StewartPlaneEnv(TargetTrackEnv, EzPickle):
+    r"""Stewart platform pressing a plane (the paper's parallel case study, Tables 6-8, Figs. 9-10).
+
+    Six UPS legs (universal joint at the base point ``M_i``, prismatic joint with a force motor,
+    spherical joint at the platform point ``N_i``; Tables 6-7) carry a free platform whose centre H
+    is the tool point. MuJoCo closes each leg on the platform with a ``connect`` equality (see
+    ``assets/stewart.xml`` for masses and solver settings). The plane ``z = 1`` is a penalty
+    contact: the platform pushes it upward with ``F_z = plane_stiffness (z - 1)`` (the paper's
+    ``F_z^a = -100 (z^a - 1)`` is the same law for the reaction), frictionless by default. H starts
+    at the home pose ``(0, 0, 1)``, zero orientation: touching the plane with zero force.
+
+    Task vector ``[x, y, z, rx, ry, rz]``: H's position and the paper's XYZ Euler angles
+    (``R = Rx(rx) Ry(ry) Rz(rz)``); velocities ``[v; omega]`` (world). Desired: ``x = A (1 +
+    sin(2 pi t / T))`` (paper: ``A = 0.2``, ``T = 8``: ``pi t / 4``), ``y = 0``, orientation zero,
+    ``F_z = desired_force`` (10 N), for 12 s. Selection ``S = diag(1, 1, 0, 1, 1, 1)`` (appendix).
+
+    Orientation error (appendix): ``B(rx, ry) (angles^d - angles^a)`` with the appendix's ``B``
+    evaluated at the actual angles: to first order the world-frame rotation vector of
+    ``R_d R_a^T``, the quantity ``J^-1`` maps to leg lengths.
+
+    Controllers (leg forces ``tau``, 1 kHz):
+
+    * ``"target_tracking"``: TT for a parallel robot (Eq. 6 / appendix), only ``J^-1`` (Eq. 18)::
+
+          tau = g + Kp J^-1 [S X_e + c_f (I-S) F_e] + Kd J^-1 S V_e + Ki ∫ J^-1 [S X_e + c_f (I-S) F_e] dt
+
+    * ``"hybrid"``: Raibert-Craig HC (Eq. 4) with ``J = (J^-1)^-1``: a 6x6 inversion every step on
+      top of HC's own solve with ``J``;
+    * ``"position"``: HC with ``S = I`` (z held at the plane: no force), a baseline.
+
+    Pure force control (``S = 0``) is rejected: see :data:`FORCE_REJECTED`.
+
+    ``pose_source`` selects where the controller's pose comes from: ``"simulator"`` (the platform
+    body's pose, a perfect tracker) or ``"fk"`` (numerical forward kinematics on the simulated leg
+    lengths, Newton warm-started from the last step: what a real platform measures). With ``"fk"``
+    the velocity is ``J [leg rates]`` (a solve with ``J^-1``), and ``J^-1`` is the one of the FK
+    pose. The contact law always uses the true pose.
+
+    Gravity is off by default (the paper's claim is that only the kineto-static model is used);
+    ``gravity=True`` simulates -9.81 m/s^2 along z and every controller adds the same leg-space
+    gravity compensation ``g`` (:meth:`StewartPlatform.gravity_leg_forces`, a solve with ``J^-T``).
+
+    ## Action Space
+    ``Box(-1, 1, (k,), float32)``, one entry per gain of the chosen controller (``env.unwrapped.
+    action_gains``): target_tracking ``[kp, ki, kd, c_f]``, hybrid ``[kp, ki, kd, c1, c2]``,
+    position ``[kp, ki, kd]``. Gains for the agent step are ``K = K0 * 10 ** (a * gain_decades)``:
+    ``a = 0`` is exactly the nominal controller. Non-finite actions or a wrong shape raise
+    ``ValueError``; values outside [-1, 1] are clipped.
+
+    ## Observation Space
+    ``Box(-inf, inf, (94 + k,), float32)``; blocks in order (``env.unwrapped.observation_layout``):
+
+    | block | size | meaning |
+    |---|---|---|
+    | X_e | 6 | pose error ``S (X^d - X^a)`` (m, rad; angles through ``B``), zero in z |
+    | V_e | 6 | velocity error ``S (V^d - V^a)`` (m/s, rad/s) |
+    | F_e | 6 | force error ``(I - S)(F^d - F^a)`` (N), only z nonzero |
+    | x | 6 | pose ``[x, y, z, rx, ry, rz]`` as the controller sees it (``pose_source``) |
+    | x_des | 6 | desired pose (z: the actual one) |
+    | f | 6 | wrench H exerts on the plane ``[F; M]`` (N, N m; no moment: point contact at H) |
+    | f_des | 6 | desired wrench (equals measured in position directions) |
+    | qpos | 25 | platform free joint (position, quaternion), then per leg: two hinges, slide |
+    | qvel | 24 | platform (linear world, angular local), then per leg: two hinges, slide |
+    | phase | 3 | ``sin``, ``cos`` of the trajectory phase; ``t / episode_length`` |
+    | gains | k | current ``log10(K / K0)`` of each action gain |
+
+    ## Rewards
+    Per agent step, summed over its physics steps ``k`` (``dt = physics_dt``)::
+
+        reward_position = -position_weight * sum_k dt ||S X_e(t_k)|| / position_scale
+        reward_force    = -force_weight    * sum_k dt ||(I-S) F_e(t_k)|| / force_scale
+        reward = reward_position + reward_force
+
+    so the episode return is exactly minus the weighted error integral. Both terms are in ``info``.
+
+    ## Episode End
+    Truncated at ``episode_length``. Terminated if the simulation diverges (MuJoCo's bad-qacc
+    warning, a non-finite state or a joint faster than ``max_joint_speed``): the step's reward is
+    ``-divergence_penalty`` and ``info["diverged"]`` is True.
+
+    ## Info
+    As the other envs (``time``, ``x``, ``x_des``, ``f``, ``f_des``, ``selection``, ``gains``,
+    ``reward_position``, ``reward_force``, ``in_contact``, ``contact_fraction``, ``diverged``; at the
+    end ``episode_metrics``), plus ``leg_lengths`` (simulated, m), ``leg_length_error`` (largest
+    ``|simulated - Eq. 13 at the platform's pose|``, the loop-closure error, m) and, with
+    ``pose_source="fk"``, ``fk_iterations`` (most Newton iterations in one physics step of this agent
+    step), ``fk_residual`` (largest leg-length residual, m) and ``fk_converged``.
+    ``episode_metrics`` adds ``leg_length_error_max``, steady-state statistics over
+    ``[steady_from, episode end]`` (``steady_force_mean``, ``steady_force_rms_error``,
+    ``steady_x_rms_error``, ``steady_x_max_error``) and, with FK, ``fk_iterations_mean``,
+    ``fk_iterations_max``, ``fk_residual_max``.
+
+    ## Arguments
+    | keyword | default | meaning |
+    |---|---|---|
+    | controller | ``"target_tracking"`` | also ``"hybrid"`` (HC, ``J = (J^-1)^-1``), ``"position"`` (HC, S = I) |
+    | gains | ``None`` | dict overriding nominal gains (names as in ``NOMINAL_GAINS``) |
+    | pose_source | ``"simulator"`` | ``"simulator"`` or ``"fk"`` (numerical FK on the simulated leg lengths) |
+    | gravity | ``False`` | simulate gravity and add leg-space gravity compensation |
+    | desired_force | 10.0 | N, upward on the plane |
+    | trajectory_amplitude | 0.2 | m (A); 0 holds x at 0 |
+    | trajectory_period | 8.0 | s (T); the paper's ``pi t / 4`` |
+    | plane_stiffness | 100.0 | N/m, the paper's law |
+    | plane_damping | 5.0 | N s/m, see the README: the paper's law has none, but then nothing damps z |
+    | friction | 0.0 | Coulomb coefficient (the paper: frictionless) |
+    | fk_tolerance | 1e-12 | m, FK stops when every leg-length residual is below it |
+    | fk_max_iterations | 20 | Newton iterations per FK solve at most |
+    | steady_from | 2.0 | s, start of the steady-state window of the episode metrics |
+    | episode_length | 12.0 | s |
+    | physics_dt | 0.001 | s |
+    | agent_dt | 0.02 | s, a whole multiple of ``physics_dt`` |
+    | action_mode | ``"gains"`` | only ``"gains"`` so far |
+    | gain_decades | 1.0 | decades of gain per unit action |
+    | position_weight, force_weight | 1.0, 1.0 | reward weights |
+    | position_scale | 0.01 | m (and rad) that count as one unit of position error |
+    | force_scale | ``None`` | N that count as one unit of force error; ``None``: ``desired_force`` |
+    | divergence_penalty | 100.0 | reward of the step on which the simulation diverged |
+    | max_joint_speed | 100.0 | m/s or rad/s above which the simulation counts as diverged |
+    | render_mode | ``None`` | ``"human"`` or ``"rgb_array"`` |
+    """
+
+    axis_names = ("x", "y", "z", "rx", "ry", "rz")
+
+    def __init__(
+        self,
+        controller: str = "target_tracking",
+        gains: dict[str, float] | None = None,
+        pose_source: str = "simulator",
+        gravity: bool = False,
+        desired_force: float = 10.0,
+        trajectory_amplitude: float = 0.2,
+        trajectory_period: float = 8.0,
+        plane_stiffness: float = 100.0,
+        plane_damping: float = 5.0,
+        friction: float = 0.0,
+        fk_tolerance: float = 1e-12,
+        fk_max_iterations: int = 20,
+        steady_from: float = 2.0,
+        episode_length: float = 12.0,
+        physics_dt: float = 0.001,
+        agent_dt: float = 0.02,
+        action_mode: str = "gains",
+        gain_decades: float = 1.0,
+        position_weight: float = 1.0,
+        force_weight: float = 1.0,
+        position_scale: float = 0.01,
+        force_scale: float | None = None,
+        divergence_penalty: float = 100.0,
+        max_joint_speed: float = 100.0,
+        render_mode: str | None = None,
+        **unknown: Any,
+    ):
+        reject_unknown(type(self).__name__, unknown, list(self._keywords()))
+        kwargs = {k: v for k, v in locals().items() if k in self._keywords()}
+        EzPickle.__init__(self, **kwargs)
+        if controller == "force":
+            raise ValueError(FORCE_REJECTED.format(allowed=list(SELECTIONS)))
+        check_choice("controller", controller, list(SELECTIONS))
+        check_choice("pose_source", pose_source, ["simulator", "fk"])
+        check_choice("action_mode", action_mode, ["gains"])
+        if not isinstance(gravity, (bool, np.bool_)):
+            raise ValueError(f"gravity={gravity!r} must be True or False")
+        desired_force = check_positive("desired_force", desired_force)
+        amplitude = check_positive("trajectory_amplitude", trajectory_amplitude, allow_zero=True)
+        if amplitude > 0.3:
+            raise ValueError(f"trajectory_amplitude={trajectory_amplitude!r} m leaves the well-conditioned "
+                             "workspace (x up to 2A); use <= 0.3")
+        physics_dt = check_positive("physics_dt", physics_dt)
+        if physics_dt > 0.002:
+            raise ValueError(f"physics_dt={physics_dt!r} is too coarse for the closed-chain constraints "
+                             "(solref 4 ms needs at least 2 steps); use <= 0.002 s")
+        self.steady_from = check_positive("steady_from", steady_from, allow_zero=True)
+
+        self.platform = StewartPlatform(platform_mass=PLATFORM_MASS, legs=LEG_MASSES)
+        self._fk = ForwardKinematics(self.platform, tol=check_positive("fk_tolerance", fk_tolerance),
+                                     max_iter=fk_max_iterations)
+        self.controller = controller
+        self.pose_source = pose_source
+        self.gravity = bool(gravity)
+        delta = np.array(SELECTIONS[controller])
+
+        nominal = dict(NOMINAL_GAINS[controller])
+        if gains is not None:
+            if not isinstance(gains, dict):
+                raise ValueError(f"gains={gains!r} must be a dict of gain name -> value")
+            bad = set(gains) - set(nominal)
+            if bad:
+                raise ValueError(f"unknown gain(s) {sorted(bad)}; allowed: {sorted(nominal)}")
+            nominal.update({k: float(v) for k, v in gains.items()})
+        if controller == "target_tracking":
+            law = TargetTrackingParallel(delta, nominal, windup_limit=WINDUP_LIMIT)
+        else:
+            law = HybridControl(delta, nominal, windup_limit=WINDUP_LIMIT)
+        self.action_gains = ACTION_GAINS[controller]
+        self._needs_J = controller != "target_tracking"   # HC takes J = (J^-1)^-1
+
+        profile = Sinusoid(amplitude=amplitude,
+                           omega=2 * math.pi / check_positive("trajectory_period", trajectory_period),
+                           phase=0.0)
+        traj = AxisTrajectory(np.array([0.0, 0.0, PLANE_Z, 0.0, 0.0, 0.0]), axis=0, profile=profile)
+        surf = Plane(np.array([0.0, 0.0, PLANE_Z]), np.array([0.0, 0.0, 1.0]))
+        contact = PenaltyContact(stiffness=check_positive("plane_stiffness", plane_stiffness),
+                                 damping=check_positive("plane_damping", plane_damping, allow_zero=True),
+                                 friction=check_positive("friction", friction, allow_zero=True))
+
+        with resources.as_file(resources.files("tt_envs") / "assets" / "stewart.xml") as path:
+            model = mujoco.MjModel.from_xml_path(str(path))
+        model.opt.timestep = physics_dt
+        model.opt.gravity[:] = (0.0, 0.0, -GRAVITY if self.gravity else 0.0)
+        self._gravity_vec = np.array(model.opt.gravity)
+        self._platform_body = model.body("platform").id
+        fj = model.joint("platform").id
+        self._free_qadr, self._free_dadr = int(model.jnt_qposadr[fj]), int(model.jnt_dofadr[fj])
+        self._slide_qadr = np.array([model.jnt_qposadr[model.joint(f"q{i}").id] for i in range(6)])
+        self._slide_dadr = np.array([model.jnt_dofadr[model.joint(f"q{i}").id] for i in range(6)])
+
+        # Hot-path buffers of this robot (the base class allocates the shared ones).
+        self._Jinv = np.zeros((6, 6))
+        self._q_meas, self._qd_meas, self._q_kin = np.zeros(6), np.zeros(6), np.zeros(6)
+        self._B = np.zeros((3, 3))
+        self._work = np.zeros((6, 6))
+        self._dang = np.zeros(3)
+        n_steps = int(round(check_positive("episode_length", episode_length) / physics_dt))
+        self._fk_iters = np.zeros(max(n_steps, 1), dtype=np.int64)
+        self._fk_res = np.zeros(max(n_steps, 1))
+        self._leg_err_max = 0.0
+
+        super().__init__(
+            model=model, delta=delta, law=law, nominal_gains=nominal, action_gains=self.action_gains,
+            trajectory=traj, desired_force=desired_force * np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
+            surface=surf, contact=contact, tool_body=self._platform_body, disturbance=None,
+            disturbance_body=self._platform_body, q_start=model.qpos0.copy(), episode_length=episode_length,
+            agent_dt=agent_dt, gain_decades=gain_decades, position_weight=position_weight,
+            force_weight=force_weight, position_scale=position_scale,
+            force_scale=desired_force if force_scale is None else force_scale,
+            divergence_penalty=divergence_penalty, max_joint_speed=max_joint_speed, render_mode=render_mode,
+            camera={"lookat": np.array([0.1, 0.0, 0.6]), "distance": 3.6, "azimuth": 120.0, "elevation": -20.0},
+        )
+
+    @classmethod
+    def _keywords(cls) -> tuple[str, ...]:
+        code = cls.__init__.__code__
+        return code.co_varnames[1:code.co_argcount + code.co_kwonlyargcount]
+
+    # ------------------------------------------------------------------ hooks
+    def _measure_legs(self) -> None:
+        """Leg lengths and rates as a real platform's encoders read them (home length + slide)."""
+        d = self.data
+        np.add(self.platform.home_lengths, d.qpos[self._slide_qadr], out=self._q_meas)
+        np.take(d.qvel, self._slide_dadr, out=self._qd_meas)
+
+    def _sense(self) -> None:
+        d, plat = self.data, self.platform
+        b = self._platform_body
+        p_true = d.xpos[b]
+        qv = d.qvel
+        self._tool_pos[:] = p_true
+        self._tool_vel[:] = qv[self._free_dadr:self._free_dadr + 3]
+        x, v, Jinv = self._x, self._v, self._Jinv
+        if self.pose_source == "simulator":
+            R = d.xmat[b].reshape(3, 3)
+            plat.sense(p_true, R, Jinv, self._q_kin)
+            x[0:3] = p_true
+            v[0:3] = self._tool_vel
+            np.matmul(R, qv[self._free_dadr + 3:self._free_dadr + 6], out=v[3:6])
+        else:
+            self._measure_legs()
+            fk = self._fk
+            res = fk.solve(self._q_meas)
+            if self._k < self._fk_iters.size:
+                self._fk_iters[self._k] = res.iterations
+                self._fk_res[self._k] = res.residual
+            R = fk.R
+            Jinv[:] = fk.J_inv
+            x[0:3] = fk.p
+            fk.velocity(self._qd_meas, v)
+        euler_xyz(R, x[3:6])
+        if self._needs_J:   # HC: J = (J^-1)^-1, an O(n^3) inversion every step
+            if not invert_kernel(Jinv, self._work, self._J):
+                self._J[:] = np.linalg.pinv(Jinv)
+        else:
+            self._J[:] = Jinv
+        if self.gravity:
+            plat.gravity_leg_forces(x[0:3], R, self._gravity_vec, self._g, Jinv)
+
+    def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+        np.subtract(x_d[0:3], x[0:3], out=out[0:3])
+        dang = self._dang
+        for i in range(3):
+            dang[i] = math.remainder(x_d[3 + i] - x[3 + i], 2 * math.pi)
+        euler_rate_matrix(x[3:6], self._B)
+        np.matmul(self._B, dang, out=out[3:6])
+
+    def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
+        # A point contact at H: the force, and no moment about H.
+        out[0:3] = f_world
+        out[3:6] = 0.0
+
+    # --------------------------------------------------------------- gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self._fk.reset()
+        self._fk_iters[:] = 0
+        self._fk_res[:] = 0.0
+        self._leg_err_max = 0.0
+        return super().reset(seed=seed, options=options)
+
+    def _true_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The platform's pose from qpos (valid after mj_step2, when xpos/xmat are stale)."""
+        qa = self._free_qadr
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, self.data.qpos[qa + 3:qa + 7])
+        return self.data.qpos[qa:qa + 3].copy(), R.reshape(3, 3)
+
+    def pose_qpos(self, p: np.ndarray, R: np.ndarray) -> np.ndarray:
+        """A ``qpos`` that puts the platform at pose ``(p, R)`` with every leg closed on it.
+
+        Each leg's universal-joint angles follow from the leg direction in the leg body's rest frame
+        (``Rx(a) Ry(b) e_z = (sin b, -sin a cos b, cos a cos b)``) and its slide from Eq. 13.
+        """
+        m, plat = self.model, self.platform
+        qpos = m.qpos0.copy()
+        qa = self._free_qadr
+        qpos[qa:qa + 3] = p
+        mujoco.mju_mat2Quat(qpos[qa + 3:qa + 7], np.ascontiguousarray(R, dtype=float).ravel())
+        L = plat.leg_vectors(np.asarray(p, dtype=float), np.asarray(R, dtype=float))
+        rest = np.empty(9)
+        for i in range(6):
+            body = m.body(f"leg{i}")
+            mujoco.mju_quat2Mat(rest, body.quat)
+            length = float(np.linalg.norm(L[i]))
+            dl = rest.reshape(3, 3).T @ (L[i] / length)
+            ja, jb, js = (m.jnt_qposadr[m.joint(n).id] for n in (f"u{i}x", f"u{i}y", f"q{i}"))
+            qpos[jb] = math.asin(max(-1.0, min(1.0, dl[0])))
+            qpos[ja] = math.atan2(-dl[1], dl[2])
+            qpos[js] = length - plat.home_lengths[i]
+        return qpos
+
+    def leg_length_error(self) -> float:
+        """Largest ``|simulated leg length - Eq. 13 at the platform's pose|`` now (m)."""
+        self._measure_legs()
+        p, R = self._true_pose()
+        return float(np.abs(self._q_meas - self.platform.leg_lengths(p, R)).max())
+
+    def _info(self, *, k0: int, r_pos: float, r_force: float) -> dict[str, Any]:
+        info = super()._info(k0=k0, r_pos=r_pos, r_force=r_force)
+        err = self.leg_length_error()
+        self._leg_err_max = max(self._leg_err_max, err)
+        info["leg_lengths"] = self._q_meas.copy()
+        info["leg_length_error"] = err
+        if self.pose_source == "fk":
+            k1 = max(self._k, k0 + 1)
+            its, res = self._fk_iters[k0:k1], self._fk_res[k0:k1]
+            info["fk_iterations"] = int(its.max())
+            info["fk_residual"] = float(res.max())
+            info["fk_converged"] = bool(res.max() <= self._fk.tol)
+        return info
+
+    def episode_metrics(self, t_from: float = 0.0, t_to: float = math.inf) -> dict[str, float]:
+        out = super().episode_metrics(t_from, t_to)
+        k = self._k
+        out["leg_length_error_max"] = self._leg_err_max
+        t = self._log["t"][:k]
+        sel = (t >= max(t_from, self.steady_from) - 1e-12) & (t <= t_to + 1e-12)
+        if sel.any():
+            f = self._log["f"][:k][sel, 2]
+            fd = self._log["f_des"][:k][sel, 2]
+            xe = self._log["X_e"][:k][sel, 0]
+            out["steady_force_mean"] = float(f.mean())
+            out["steady_force_rms_error"] = float(np.sqrt(np.mean((fd - f) ** 2)))
+            out["steady_x_rms_error"] = float(np.sqrt(np.mean(xe**2)))
+            out["steady_x_max_error"] = float(np.abs(xe).max())
+        if self.pose_source == "fk" and k:
+            out["fk_iterations_mean"] = float(self._fk_iters[:k].mean())
+            out["fk_iterations_max"] = float(self._fk_iters[:k].max())
+            out["fk_residual_max"] = float(self._fk_res[:k].max())
+        return out
+
+    # ------------------------------------------------------ controller cost
+    def _cost_laws(self) -> dict[str, Any]:
+        """TT (``J^-1`` of Eq. 18, then the law), HC (``J^-1``, the inversion ``J = (J^-1)^-1``, then
+        HC with its own solve) and, with ``pose_source="fk"``, both again with the FK solve in front
+        (warm-started from the pose one physics step earlier, plus the velocity solve)."""
+        plat = self.platform
+        p, R = self._x[0:3].copy(), rotation_xyz(self._x[3:6])
+        Jinv, J, q, work = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros(6), np.zeros((6, 6))
+        sel = np.array(PAPER_SELECTION)
+        tt = TargetTrackingParallel(sel, NOMINAL_GAINS["target_tracking"], windup_limit=WINDUP_LIMIT)
+        hc = HybridControl(sel, NOMINAL_GAINS["hybrid"], windup_limit=WINDUP_LIMIT)
+        args = (self._X_e, self._V_e, self._F_e, self.desired_force, self._g, self.dt_physics)
+        tau = np.zeros(6)
+
+        def tt_step():
+            plat.sense(p, R, Jinv, q)
+            return tt.compute_into(tau, Jinv, *args)
+
+        def hc_step():
+            plat.sense(p, R, Jinv, q)
+            invert_kernel(Jinv, work, J)
+            return hc.compute_into(tau, J, *args)
+
+        laws = {"target_tracking": tt_step, "hybrid": hc_step}
+        if self.pose_source != "fk":
+            return laws
+        self._measure_legs()
+        q_meas, qd_meas = self._q_meas.copy(), self._qd_meas.copy()
+        dt = self.dt_physics
+        p_prev = p - dt * self._v[0:3]
+        R_prev = rotation_exp(-dt * self._v[3:6]) @ R
+        fk = ForwardKinematics(plat, tol=self._fk.tol, max_iter=self._fk.max_iter)
+        v = np.zeros(6)
+
+        def fk_pose():
+            fk.reset(p_prev, R_prev)
+            fk.solve(q_meas)
+            fk.velocity(qd_meas, v)
+
+        def tt_fk_step():
+            fk_pose()
+            return tt.compute_into(tau, fk.J_inv, *args)
+
+        def hc_fk_step():
+            fk_pose()
+            invert_kernel(fk.J_inv, work, J)
+            return hc.compute_into(tau, J, *args)
+
+        laws["target_tracking+fk"] = tt_fk_step
+        laws["hybrid+fk"] = hc_fk_step
+        return laws
+
+    @property
+    def observation_layout(self) -> list[tuple[str, int, str]]:
+        return list(self._obs_layout)
