@@ -115,10 +115,12 @@ def bench_async(env_id: str, n_agent_steps: int) -> float:
 
 
 def bench_law_scaling(sizes: list[int], calls: int, repeats: int) -> dict[str, list[float]]:
-    """Microseconds per call of the HC and TT kernels on random well-conditioned n x n chains,
-    called from compiled code (``_Law.kernel_seconds``) so the arithmetic, not Python, is measured."""
+    """Microseconds per call of HC and TT on random well-conditioned n x n chains, two ways: the
+    compiled kernel called from compiled code (``_Law.kernel_seconds``: the arithmetic alone) and the
+    law object called from Python (``law(...)``: what a Python controller pays, call overhead included)."""
     rng = np.random.default_rng(0)
-    out: dict[str, list[float]] = {"n": [float(n) for n in sizes], "hybrid": [], "target_tracking": []}
+    names = ("hybrid", "target_tracking", "hybrid_python_call", "target_tracking_python_call")
+    out: dict[str, list[float]] = {"n": [float(n) for n in sizes], **{k: [] for k in names}}
     gains = {"kp": 1.0, "ki": 1.0, "kd": 1.0, "c1": 1.0, "c2": 1.0}
     for n in sizes:
         J = rng.normal(size=(n, n)) + n * np.eye(n)
@@ -128,6 +130,12 @@ def bench_law_scaling(sizes: list[int], calls: int, repeats: int) -> dict[str, l
         laws = (("hybrid", HybridControl(delta, gains)), ("target_tracking", TargetTrackingSerial(delta, gains)))
         for name, law in laws:
             out[name].append(1e6 * law.kernel_seconds(J, X_e, V_e, F_e, F_d, g, 1e-3, n_calls=calls, repeats=repeats))
+
+            def call(law=law, args=(J, X_e, V_e, F_e, F_d, g, 1e-3)) -> None:
+                for _ in range(calls):
+                    law(*args)
+
+            out[f"{name}_python_call"].append(1e6 * best_time(call, repeats) / calls)
     return out
 
 
@@ -140,13 +148,14 @@ def plot_scaling(path: Path, scaling: dict[str, list[float]]) -> None:
     n = np.array(scaling["n"])
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for name, style in (("hybrid", "o-"), ("target_tracking", "s-")):
-        ax.loglog(n, scaling[name], style, label=f"{name} (measured)")
-    ref = scaling["target_tracking"][-1]
+        ax.loglog(n, scaling[name], style, label=f"{name}, compiled kernel")
+        ax.loglog(n, scaling[f"{name}_python_call"], style[0] + ":", alpha=0.6, label=f"{name}, called from Python")
+    ref = scaling["hybrid"][-1]
     ax.loglog(n, ref * (n / n[-1]) ** 2, "k--", lw=0.8, label="O(n^2) guide")
-    ax.loglog(n, ref * (n / n[-1]) ** 3, "k:", lw=0.8, label="O(n^3) guide")
+    ax.loglog(n, ref * (n / n[-1]) ** 3, "k-.", lw=0.8, label="O(n^3) guide")
     ax.set_xlabel("joints n")
     ax.set_ylabel("µs per control step")
-    ax.set_title("Control-law cost on synthetic n-joint chains (compiled kernels)")
+    ax.set_title("Control-law cost per step on synthetic n-joint chains")
     ax.legend(fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
@@ -172,9 +181,14 @@ def markdown(results: dict[str, Any]) -> str:
             f"| {r['async_steps_per_s']:.0f} | {r['law_us'].get('hybrid', float('nan')):.1f} "
             f"| {r['law_us'].get('target_tracking', float('nan')):.1f} |")
     s = results["law_scaling"]
-    lines += ["", "Laws on synthetic chains (µs per call):", "", "| n | HC | TT | HC/TT |", "|---|---|---|---|"]
-    lines += [f"| {int(n)} | {h:.1f} | {t:.1f} | {h / t:.2f} |"
-              for n, h, t in zip(s["n"], s["hybrid"], s["target_tracking"], strict=True)]
+    lines += ["", "Laws on synthetic chains (µs per call; kernel = compiled code calling the compiled law, "
+              "Python = the law object called from Python):", "",
+              "| n | HC kernel | TT kernel | HC/TT kernel | HC Python | TT Python | HC/TT Python |",
+              "|---|---|---|---|---|---|---|"]
+    for i, n in enumerate(s["n"]):
+        h, t = s["hybrid"][i], s["target_tracking"][i]
+        hp, tp = s["hybrid_python_call"][i], s["target_tracking_python_call"][i]
+        lines.append(f"| {int(n)} | {h:.2f} | {t:.2f} | {h / t:.2f} | {hp:.2f} | {tp:.2f} | {hp / tp:.2f} |")
     return "\n".join(lines) + "\n"
 
 

@@ -2,6 +2,7 @@
 
     tt-eval --suite planar --out results/planar        # every planar case
     tt-eval --suite planar --cases 3 4 --out /tmp/x    # a subset
+    tt-eval --suite puma --video --out /tmp/v          # also OUT/<case>.mp4 and OUT/<case>_frame.png
     tt-eval --list                                     # suites available
 
 Writes ``OUT/results.json`` (one row per case), ``OUT/results.md`` (ours beside the paper's, plus the
@@ -11,11 +12,17 @@ HC/TT ratios) and ``OUT/<case>.png`` (force and position vs time, desired dashed
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
+# Rendering (--video) needs an OpenGL context; on a headless machine that is EGL. MuJoCo picks its
+# backend when it is first imported, so this must come before anything imports mujoco.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 from tqdm import tqdm
 
+from baselines.io import atomic_write_bytes
 from baselines.plots import plot_case
 from baselines.report import write_reports
 from baselines.runner import run_case
@@ -34,6 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episode-length", type=float, default=None, help="override every case's episode length (s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--video", action="store_true",
+                   help="also write OUT/<case>.mp4 (25 fps) and a still OUT/<case>_frame.png (needs MUJOCO_GL=egl "
+                        "or a display)")
     p.add_argument("--list", action="store_true", help="list the suites and exit")
     return p
 
@@ -59,27 +69,54 @@ def main(argv: list[str] | None = None) -> int:
             out = (args.out or Path("results")) / suite.name
         else:
             out = args.out or Path("results") / suite.name
-        run_suite(suite, cases, out, seed=args.seed, overrides=overrides, plots=not args.no_plots)
+        run_suite(suite, cases, out, seed=args.seed, overrides=overrides, plots=not args.no_plots, video=args.video)
         print((out / "results.md").read_text())
     return 0
 
 
-def run_suite(suite, cases, out: Path, *, seed: int, overrides: dict, plots: bool) -> list[dict]:
+def run_suite(suite, cases, out: Path, *, seed: int, overrides: dict, plots: bool, video: bool = False) -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     extra: dict = {}
     bar = tqdm(cases, desc=f"tt-eval {suite.name}", unit="case")
     for case in bar:
         bar.set_postfix_str(case.case)
-        res = run_case(suite, case, seed=seed, overrides=overrides, time_laws=not extra)
+        res = run_case(suite, case, seed=seed, overrides=overrides, time_laws=not extra, video=video)
         rows.append(res.row)
         if plots:
             plot_case(out / f"{case.case}.png", f"{suite.name} case {case.case}: {case.description}", res.log, res.meta)
+        if video and res.frames:
+            write_video(out / f"{case.case}.mp4", res.frames, res.fps)
+            write_still(out / f"{case.case}_frame.png", res.frames[len(res.frames) // 2])
         if res.cost_us and "controller_cost_us" not in extra:
             extra = cost_section(res.cost_us)
         # Rewrite after every case so an interrupted run keeps what it finished.
         write_reports(out, suite.name, rows, suite.pairs, extra)
     return rows
+
+
+def write_video(path: Path, frames: list, fps: float) -> None:
+    """MP4 (H.264 via imageio-ffmpeg), written to a temporary name and moved into place."""
+    import imageio.v2 as imageio
+
+    tmp = path.with_name(f".{path.name}.tmp.mp4")
+    try:
+        with imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=16) as writer:
+            for frame in frames:
+                writer.append_data(frame)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_still(path: Path, frame) -> None:
+    import io
+
+    import imageio.v2 as imageio
+
+    buf = io.BytesIO()
+    imageio.imwrite(buf, frame, format="png")
+    atomic_write_bytes(path, buf.getvalue())
 
 
 def cost_section(cost_us: dict[str, float]) -> dict:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -25,31 +25,46 @@ class CaseResult:
     log: dict[str, np.ndarray]
     meta: dict[str, Any]
     cost_us: dict[str, float]
+    frames: list = field(default_factory=list)
+    fps: float = 0.0
 
 
-def rollout(env: gym.Env, policy: Any, seed: int | None = 0) -> tuple[float, dict[str, Any], int]:
-    """One episode; returns (return, last info, number of agent steps)."""
+def rollout(env: gym.Env, policy: Any, seed: int | None = 0, frames: list | None = None,
+            frame_every: int = 1) -> tuple[float, dict[str, Any], int]:
+    """One episode; returns (return, last info, number of agent steps). With ``frames`` (a list, and
+    an env made with ``render_mode="rgb_array"``), appends a frame every ``frame_every`` agent steps."""
     obs, info = env.reset(seed=seed)
     total, steps = 0.0, 0
+    if frames is not None:
+        frames.append(env.render())
     while True:
         action, _ = policy.predict(obs, deterministic=True)
         obs, reward, terminated, truncated, info = env.step(action)
         total += float(reward)
         steps += 1
+        if frames is not None and (steps % frame_every == 0 or terminated or truncated):
+            frames.append(env.render())
         if terminated or truncated:
             return total, info, steps
 
 
+#: Frames per second of the videos ``tt-eval --video`` writes.
+VIDEO_FPS = 25
+
+
 def run_case(suite: Suite, case: Case, *, seed: int = 0, overrides: dict[str, Any] | None = None,
-             time_laws: bool = True) -> CaseResult:
+             time_laws: bool = True, video: bool = False) -> CaseResult:
     """Roll the nominal controller out on one case; with ``time_laws``, also time HC and TT alone
-    on the episode's final state (see ``TargetTrackEnv.controller_cost``)."""
+    on the episode's final state (see ``TargetTrackEnv.controller_cost``); with ``video``, render
+    frames at ``VIDEO_FPS`` into ``CaseResult.frames`` (needs a GL context: ``MUJOCO_GL=egl``)."""
     kwargs = {**case.kwargs, **(overrides or {})}
-    env = gym.make(suite.env_id, controller=case.controller, **kwargs)
+    env = gym.make(suite.env_id, controller=case.controller, render_mode="rgb_array" if video else None, **kwargs)
     try:
         policy = NominalPolicy(env.action_space)
+        frames: list | None = [] if video else None
+        every = max(1, int(round(1.0 / (VIDEO_FPS * env.unwrapped.agent_dt))))
         t0 = time.perf_counter()
-        ret, info, steps = rollout(env, policy, seed=seed)
+        ret, info, steps = rollout(env, policy, seed=seed, frames=frames, frame_every=every)
         wall = time.perf_counter() - t0
         base = env.unwrapped
         log = base.episode_log()
@@ -77,6 +92,7 @@ def run_case(suite: Suite, case: Case, *, seed: int = 0, overrides: dict[str, An
                 "force_axis": force_axis, "trajectory_axis": int(base.trajectory.axis),
                 "desired_force": base.desired_force.tolist()}
         cost = base.controller_cost() if time_laws and not row["diverged"] else {}
-        return CaseResult(row=row, log=log, meta=meta, cost_us=cost)
+        fps = 1.0 / (every * base.agent_dt)
+        return CaseResult(row=row, log=log, meta=meta, cost_us=cost, frames=frames or [], fps=fps)
     finally:
         env.close()

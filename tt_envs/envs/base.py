@@ -449,7 +449,56 @@ class TargetTrackEnv(gym.Env):
         return out
 
     # -------------------------------------------------------------- render
+    #: Scale of the drawn contact-force arrow (m per N): 10 N is drawn 20 cm long.
+    FORCE_ARROW_SCALE = 0.02
+
+    #: World offset of every marker from the point it marks, so that the surface or the robot does
+    #: not hide it from the env's camera (e.g. lifted above a planar arm seen from the top).
+    marker_offset = np.zeros(3)
+
+    def _task_point(self, x: np.ndarray) -> np.ndarray:
+        """World position (plus ``marker_offset``) of the tool point for task pose ``x``."""
+        p = np.zeros(3)
+        p[: min(3, self.n_task) if self.n_task >= 6 else 2] = x[: 3 if self.n_task >= 6 else 2]
+        return p + self.marker_offset
+
+    def _path_points(self, n: int = 60) -> np.ndarray:
+        x_d, v_d = np.zeros(self.n_task), np.zeros(self.n_task)
+        pts = []
+        for t in np.linspace(0.0, self.episode_length, n):
+            self.trajectory(float(t), x_d, v_d)
+            pts.append(self._task_point(x_d))
+        return np.array(pts)
+
+    def _render_markers(self) -> list[dict[str, Any]]:
+        """Desired path (small green spheres), the desired point now (large green sphere) and the
+        contact force (red arrow from the tool point, ``FORCE_ARROW_SCALE`` m per N). The arrow is the
+        surface's push on the tool, ``-F``, so it points out of the surface toward the robot and stays
+        visible."""
+        if not hasattr(self, "_path_cache"):
+            self._path_cache = self._path_points()
+        sphere, arrow = mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ARROW
+        markers = [{"type": sphere, "size": np.full(3, 0.007), "pos": p, "rgba": np.array([0.1, 0.8, 0.2, 0.8])}
+                   for p in self._path_cache]
+        k = max(self._k - 1, 0)
+        markers.append({"type": sphere, "size": np.full(3, 0.016), "pos": self._task_point(self._log["x_des"][k]),
+                        "rgba": np.array([0.1, 0.9, 0.2, 1.0])})
+        f = -self._f_world
+        norm = float(np.linalg.norm(f))
+        if norm > 1e-9:
+            z = f / norm
+            helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+            xa = np.cross(helper, z)
+            xa /= np.linalg.norm(xa)
+            mat = np.column_stack([xa, np.cross(z, xa), z])
+            pos = self._tool_pos + self.marker_offset
+            markers.append({"type": arrow, "size": np.array([0.02, 0.02, self.FORCE_ARROW_SCALE * norm]),
+                            "pos": pos, "mat": mat.ravel(), "rgba": np.array([0.9, 0.1, 0.1, 1.0])})
+        return markers
+
     def render(self):
+        """``rgb_array``: an (H, W, 3) uint8 frame; ``human``: a window. Both draw the robot, the
+        surface, the desired path and the contact force. Headless machines need ``MUJOCO_GL=egl``."""
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array' or 'human'")
             return None
@@ -458,6 +507,9 @@ class TargetTrackEnv(gym.Env):
 
             self._renderer = MujocoRenderer(self.model, self.data, default_cam_config=self._camera,
                                             width=640, height=480)
+        viewer = self._renderer._get_viewer(self.render_mode)
+        for marker in self._render_markers():
+            viewer.add_marker(**marker)
         return self._renderer.render(self.render_mode)
 
     def close(self):

@@ -153,6 +153,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     """
 
     axis_names = ("x", "y", "theta")
+    marker_offset = np.array([0.0, 0.0, 0.1])  # above the arm and the wall for the top-down camera
 
     def __init__(
         self,
