@@ -9,27 +9,61 @@ import tt_envs  # noqa: F401
 CASES = [
     ("TargetTrack-Planar-v0", c, dict(surface="ramp", ramp_start=0.0, disturbance="force", friction=0.2))
     for c in ("target_tracking", "hybrid", "position", "force")
-] + [("TargetTrack-PUMA-v0", c, dict(friction=0.2)) for c in ("target_tracking", "hybrid")]
+] + [("TargetTrack-PUMA-v0", c, dict(friction=0.2)) for c in ("target_tracking", "hybrid")] + [
+    # Both pose sources and both laws; gravity (with its compensation) and friction on in some.
+    ("TargetTrack-Stewart-v0", "target_tracking", dict(pose_source="fk")),
+    ("TargetTrack-Stewart-v0", "hybrid", dict(pose_source="fk", gravity=True)),
+    ("TargetTrack-Stewart-v0", "target_tracking", dict(pose_source="simulator", gravity=True, friction=0.2)),
+    ("TargetTrack-Stewart-v0", "hybrid", dict(pose_source="simulator")),
+    ("TargetTrack-Stewart-v0", "position", dict(pose_source="fk")),
+]
+
+
+def _assert_close(a, b, what):
+    """Equal within 1e-9 of the reference's magnitude (at least 1), exactly for flags and counts."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), what
+        for key in a:
+            _assert_close(a[key], b[key], f"{what}[{key!r}]")
+    elif isinstance(a, (bool, int, str, np.bool_)):
+        assert a == b, what
+    else:
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        scale = max(1.0, float(np.abs(a).max(initial=0.0)))
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * scale, err_msg=what)
 
 
 @pytest.mark.parametrize("env_id, controller, kwargs", CASES)
 def test_compiled_loop_equals_python_reference_loop(env_id, controller, kwargs):
-    logs, returns = [], []
+    logs, returns, infos, fk_logs = [], [], [], []
     for inner_loop in ("python", "compiled"):
         env = gym.make(env_id, controller=controller, inner_loop=inner_loop, episode_length=1.5, **kwargs).unwrapped
-        env.reset(seed=0)
+        _, info = env.reset(seed=0)
+        step_infos = [info]
         rng = np.random.default_rng(3)
         total = 0.0
         while True:
-            _, r, term, trunc, _ = env.step(rng.uniform(-0.3, 0.3, size=env.action_space.shape))
+            _, r, term, trunc, info = env.step(rng.uniform(-0.3, 0.3, size=env.action_space.shape))
+            step_infos.append(info)
             total += r
             if term or trunc:
                 break
         assert not term
         logs.append(env.episode_log())
         returns.append(total)
+        infos.append(step_infos)
+        if hasattr(env, "_fk_iters"):   # Stewart: FK iterations and residual of every physics step
+            fk_logs.append((env._fk_iters.copy(), env._fk_res.copy()))
     assert logs[0]["t"].size == 1500
     for key in logs[0]:
-        scale = max(1.0, float(np.abs(logs[0][key]).max()))
-        np.testing.assert_allclose(logs[1][key], logs[0][key], rtol=0, atol=1e-9 * scale, err_msg=key)
+        _assert_close(logs[0][key], logs[1][key], key)
     assert returns[1] == pytest.approx(returns[0], rel=1e-9)
+    # Every info (the Stewart env's FK iteration counts and residuals included) and the episode metrics.
+    assert len(infos[0]) == len(infos[1])
+    for i, (a, b) in enumerate(zip(*infos, strict=True)):
+        _assert_close(a, b, f"info of step {i}")
+    if fk_logs:
+        (it_py, res_py), (it_c, res_c) = fk_logs
+        np.testing.assert_array_equal(it_c, it_py)
+        np.testing.assert_allclose(res_c, res_py, rtol=0, atol=1e-15)   # residuals are ~1e-13 m
+        assert (it_py.max() >= 1) == (kwargs["pose_source"] == "fk")   # the FK ran (and was logged) or not

@@ -150,25 +150,21 @@ def test_gravity_with_compensation_behaves_as_without_gravity():
 
 # ----------------------------------------------------------------- the paper's experiment
 def _episode(controller):
-    """One 12 s episode, checking J^-1 [v; omega] against the simulated leg rates every 1 ms."""
-    env = StewartPlaneEnv(controller=controller)
+    """One 12 s episode on the default (compiled) inner loop, one physics step per agent step (the
+    same physics as the default agent step with zero actions), so that J^-1 [v; omega] is checked
+    against the simulated leg rates every 1 ms."""
+    env = StewartPlaneEnv(controller=controller, agent_dt=0.001)
     env.reset(seed=0)
     plat, d = env.platform, env.data
-    rate_err, leg_rate = [], []
-    step = env._physics_step
-
-    def checked_step():
-        step()
+    rate_err, leg_rate, leg_err = [], [], []
+    zero = np.zeros(env.action_space.shape)
+    while True:
+        _, _, term, trunc, info = env.step(zero)
         p, R = env._true_pose()
         v = np.r_[d.qvel[0:3], R @ d.qvel[3:6]]
         qd = d.qvel[env._slide_dadr]
         rate_err.append(np.abs(plat.inverse_jacobian(p, R) @ v - qd).max())
         leg_rate.append(np.abs(qd).max())
-
-    env._physics_step = checked_step
-    leg_err = []
-    while True:
-        _, _, term, trunc, info = env.step(np.zeros(env.action_space.shape))
         leg_err.append(info["leg_length_error"])
         if term or trunc:
             break

@@ -270,3 +270,52 @@ def test_compiled_kernels_equal_the_numpy_reference(p, ang):
     assert solve_kernel(Jinv, b, work, x)
     np.testing.assert_allclose(x, np.linalg.solve(Jinv, b), rtol=1e-12, atol=1e-12)
     assert not invert_kernel(np.ones((6, 6)), work, J) and not solve_kernel(np.ones((6, 6)), b, work, x)
+
+
+@pytest.mark.parametrize("p, ang", POSES[4:8])
+def test_gravity_kernel_equals_the_numpy_statics(p, ang):
+    R = rotation_xyz(ang)
+    g = np.array([0.3, -0.2, -9.81])
+    Jinv = PLAT.inverse_jacobian(p, R)
+    out = np.zeros(6)
+    PLAT.gravity_into(np.asarray(p, dtype=float), R, g, Jinv, out)
+    np.testing.assert_allclose(out, PLAT.gravity_leg_forces(p, R, g), rtol=1e-12, atol=1e-12)
+    PLAT.gravity_into(np.asarray(p, dtype=float), R, np.zeros(3), Jinv, out)
+    np.testing.assert_array_equal(out, 0.0)
+
+
+def test_euler_kernels_and_angle_wrap_agree_with_the_python_definitions():
+    from tt_envs.robots.stewart import wrap_angle
+
+    for e in (0.0, 0.3, -3.0, 3.2, -3.2, 7.0, -12.5, 100.0):
+        assert wrap_angle(e) == pytest.approx(math.remainder(e, 2 * math.pi), abs=1e-13)
+    for e in (0.0, 0.3, -3.0, 1e-9):
+        assert wrap_angle(e) == e   # exact inside (-pi, pi): both inner loops see the same error
+    ang = np.array([0.2, -0.4, 0.9])
+    R = rotation_xyz(ang)
+    a, b = math.atan2(-R[1, 2], R[2, 2]), math.asin(R[0, 2])
+    np.testing.assert_allclose(euler_xyz(R), [a, b, math.atan2(-R[0, 1], R[0, 0])], rtol=0, atol=1e-15)
+    ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
+    np.testing.assert_allclose(euler_rate_matrix(euler_xyz(R)),
+                               [[1, 0, sb], [0, ca, -sa * cb], [0, sa, ca * cb]], rtol=0, atol=1e-15)
+
+
+def test_singular_fallbacks_are_the_least_squares_solutions():
+    """HC's inversion, the FK velocity and the gravity solve fall back to the pseudo-inverse (a
+    Jacobi SVD: numba has no LAPACK here) when J^-1 is singular: np.linalg.pinv / lstsq to 1e-9."""
+    from tt_envs.robots.stewart import jacobian_kernel, pinv_kernel, velocity_kernel
+
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(6, 4)) @ rng.normal(size=(4, 6))   # rank 4
+    J, work, v = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros(6)
+    jacobian_kernel(A, work, J)
+    np.testing.assert_allclose(J, np.linalg.pinv(A), rtol=0, atol=1e-9 * np.abs(np.linalg.pinv(A)).max())
+    qd = rng.normal(size=6)
+    velocity_kernel(A, qd, work, v)
+    np.testing.assert_allclose(v, np.linalg.lstsq(A, qd, rcond=None)[0], rtol=0, atol=1e-9 * np.abs(v).max())
+    Jinv = PLAT.inverse_jacobian(np.array([0.1, 0.0, 1.1]), rotation_xyz([0.1, 0.0, 0.2]))
+    jacobian_kernel(Jinv, work, J)   # regular: the exact inverse
+    np.testing.assert_allclose(J @ Jinv, np.eye(6), rtol=0, atol=1e-12)
+    P = np.zeros((6, 6))
+    pinv_kernel(np.zeros((6, 6)), P)
+    np.testing.assert_array_equal(P, 0.0)

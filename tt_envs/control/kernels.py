@@ -4,7 +4,8 @@ and updated in place. Symbols as in :mod:`tt_envs.control.laws`.
 
 Gains arrays: HC and TT-serial ``(kp, ki, kd, c1, c2)``; TT-parallel ``(kp, ki, kd, c_f)``.
 Loops are explicit because the vectors are short (3-6): a BLAS call per product would cost more
-than the arithmetic.
+than the arithmetic. Scratch memory comes from a ``workspace`` made once per law: a control step
+allocates nothing.
 """
 
 from __future__ import annotations
@@ -13,6 +14,19 @@ import numpy as np
 from numba import njit
 
 HYBRID, TT_SERIAL, TT_PARALLEL = 0, 1, 2
+#: Vector rows at the end of the workspace (see ``workspace``).
+_N_VEC_ROWS = 10
+
+
+def workspace(n_task: int, n_joints: int) -> np.ndarray:
+    """Scratch memory for the kernels, made once per law, so a control step allocates nothing.
+
+    Layout for ``m = max(n_task, n_joints)``: rows ``[0, m)`` the solve's matrix, ``[m, 2m)`` the
+    damped least-squares matrix, ``[2m, 3m)`` and ``[3m, 4m)`` their right-hand sides (2 columns),
+    then ``_N_VEC_ROWS`` vectors.
+    """
+    m = max(n_task, n_joints)
+    return np.zeros((4 * m + _N_VEC_ROWS, max(m, 2)))
 
 
 @njit(cache=True)
@@ -65,61 +79,60 @@ def _gauss_solve(A: np.ndarray, rhs: np.ndarray, tol: float) -> bool:
 
 
 @njit(cache=True)
-def solve2(J: np.ndarray, a: np.ndarray, b: np.ndarray, xa: np.ndarray, xb: np.ndarray) -> None:
+def solve2(J: np.ndarray, a: np.ndarray, b: np.ndarray, xa: np.ndarray, xb: np.ndarray, work: np.ndarray) -> None:
     """``J^-1 [a, b]`` into ``xa, xb``. Where ``J`` is singular, the damped least-squares solution
     ``(J^T J + lambda I)^-1 J^T [a, b]`` with a tiny ``lambda``, so a pass through a singularity
-    never raises."""
+    never raises. ``work`` is a ``workspace``."""
     n, nu = J.shape
+    m = max(n, nu)
+    A = work[0:n, 0:nu]
+    rhs = work[2 * m:2 * m + n, 0:2]
     scale = 0.0
     for i in range(n):
         for j in range(nu):
             scale = max(scale, abs(J[i, j]))
-    A = np.empty((n, nu))
-    rhs = np.empty((n, 2))
-    for i in range(n):
-        for j in range(nu):
             A[i, j] = J[i, j]
         rhs[i, 0] = a[i]
         rhs[i, 1] = b[i]
     if n != nu or not _gauss_solve(A, rhs, 1e-12 * max(scale, 1e-300)):
-        N = np.zeros((nu, nu))
-        r = np.zeros((nu, 2))
+        N = work[m:m + nu, 0:nu]
+        rhs = work[3 * m:3 * m + nu, 0:2]
         for j in range(nu):
             for k in range(nu):
                 acc = 0.0
                 for i in range(n):
                     acc += J[i, j] * J[i, k]
                 N[j, k] = acc
+            r0 = 0.0
+            r1 = 0.0
             for i in range(n):
-                r[j, 0] += J[i, j] * a[i]
-                r[j, 1] += J[i, j] * b[i]
+                r0 += J[i, j] * a[i]
+                r1 += J[i, j] * b[i]
+            rhs[j, 0] = r0
+            rhs[j, 1] = r1
         lam = 1e-10 * (1.0 + scale * scale)
         for j in range(nu):
             N[j, j] += lam
-        _gauss_solve(N, r, 0.0)
-        rhs = r
+        _gauss_solve(N, rhs, 0.0)
     for j in range(nu):
         xa[j] = rhs[j, 0]
         xb[j] = rhs[j, 1]
 
 
 @njit(cache=True)
-def hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out) -> None:
+def hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out, work) -> None:
     """Raibert-Craig HC (paper Eq. 4 with S the position selector), see ``HybridControl``."""
     kp, ki, kd, c1, c2 = gains[0], gains[1], gains[2], gains[3], gains[4]
     n, nu = J.shape
-    sX = np.empty(n)
-    sV = np.empty(n)
-    fF = np.empty(n)
-    fFd = np.empty(n)
+    v0 = work.shape[0] - _N_VEC_ROWS
+    sX, sV, fF, fFd = work[v0, 0:n], work[v0 + 1, 0:n], work[v0 + 2, 0:n], work[v0 + 3, 0:n]
     for i in range(n):
         sX[i] = delta[i] * X_e[i]
         sV[i] = delta[i] * V_e[i]
         fF[i] = (1.0 - delta[i]) * F_e[i]
         fFd[i] = (1.0 - delta[i]) * F_d[i]
-    q_e = np.empty(nu)
-    qd_e = np.empty(nu)
-    solve2(J, sX, sV, q_e, qd_e)
+    q_e, qd_e = work[v0 + 4, 0:nu], work[v0 + 5, 0:nu]
+    solve2(J, sX, sV, q_e, qd_e, work)
     for j in range(nu):
         jtfe = 0.0
         jtfd = 0.0
@@ -134,7 +147,8 @@ def hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out) ->
 
 
 @njit(cache=True)
-def tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev, out) -> None:
+def tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev, out,
+              work) -> None:
     """Target tracking for a serial arm (paper Eq. 5), see ``TargetTrackingSerial``.
 
     ``prev`` holds the last call's ``(I-S) F_e`` and ``has_prev[0]`` whether there was a last call
@@ -142,12 +156,11 @@ def tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integr
     """
     kp, ki, kd, c1, c2 = gains[0], gains[1], gains[2], gains[3], gains[4]
     n, nu = J.shape
-    w = np.empty(n)
-    dFe = np.zeros(n)
+    v0 = work.shape[0] - _N_VEC_ROWS
+    w, dFe = work[v0 + 6, 0:n], work[v0 + 7, 0:n]
     for i in range(n):
         fFe = (1.0 - delta[i]) * F_e[i]
-        if has_prev[0]:
-            dFe[i] = (fFe - prev[i]) / dt
+        dFe[i] = (fFe - prev[i]) / dt if has_prev[0] else 0.0
         prev[i] = fFe
         integral[i] += fFe * dt
     has_prev[0] = True
@@ -164,15 +177,15 @@ def tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integr
 
 
 @njit(cache=True)
-def tt_parallel(J_inv, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out) -> None:
+def tt_parallel(J_inv, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out, work) -> None:
     """Target tracking for a parallel robot (paper Eq. 6), see ``TargetTrackingParallel``.
 
     ``F_d`` is unused: the force reference enters only through ``F_e`` (paper appendix).
     """
     kp, ki, kd, c_f = gains[0], gains[1], gains[2], gains[3]
     nu, n = J_inv.shape
-    a = np.empty(n)
-    b = np.empty(n)
+    v0 = work.shape[0] - _N_VEC_ROWS
+    a, b = work[v0 + 8, 0:n], work[v0 + 9, 0:n]
     for i in range(n):
         a[i] = delta[i] * X_e[i] + c_f * (1.0 - delta[i]) * F_e[i]
         b[i] = delta[i] * V_e[i]
@@ -191,12 +204,13 @@ def tt_parallel(J_inv, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral
 
 @njit(cache=True)
 def repeat(kind, n_calls, J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev,
-           out) -> None:
+           out, work) -> None:
     """Call one law's kernel ``n_calls`` times from compiled code: its cost without Python's call overhead."""
     for _ in range(n_calls):
         if kind == HYBRID:
-            hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out)
+            hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out, work)
         elif kind == TT_SERIAL:
-            tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev, out)
+            tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev, out,
+                      work)
         else:
-            tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out)
+            tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out, work)

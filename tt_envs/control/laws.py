@@ -111,16 +111,20 @@ class _Law:
         """Length of the integrator state for a Jacobian of this shape."""
         return J.shape[1]
 
-    def prepare(self, n_state: int) -> None:
-        """Allocate the integrator state (the compiled loop needs it before the first call)."""
+    def prepare(self, n_state: int, n_joints: int | None = None) -> None:
+        """Allocate the integrator state and the kernels' workspace (the compiled loop needs both
+        before the first call)."""
         if self._integral is None or self._integral.size != n_state:
             self._integral = np.zeros(n_state)
+        size = max(n_state, n_joints or 0, self.n_task)
+        if getattr(self, "_work", None) is None or self._work.shape[1] < size:
+            self._work = kernels.workspace(self.n_task, max(n_state, n_joints or 0))
 
     def compute_into(self, out: np.ndarray, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray,
                      F_d: np.ndarray, g: np.ndarray, dt: float) -> np.ndarray:
         """One control step written into ``out`` (no allocation beyond the kernel's scratch)."""
-        if self._integral is None:
-            self.prepare(self.state_size(J))
+        if self._integral is None or getattr(self, "_work", None) is None:
+            self.prepare(self.state_size(J), max(J.shape))
         self._kernel(out, J, X_e, V_e, F_e, F_d, g, dt)
         return out
 
@@ -143,7 +147,8 @@ class _Law:
         out = np.zeros(J.shape[0] if self._output_rows else J.shape[1])
         axis_w = getattr(self, "axis_weights", np.ones(self.n_task))
         args = (J, *vecs, float(dt), self.delta, axis_w, self.gain_vector.copy(), self.windup_limit,
-                np.zeros(n_state), np.zeros(self.n_task), np.zeros(1, dtype=np.bool_), out)
+                np.zeros(n_state), np.zeros(self.n_task), np.zeros(1, dtype=np.bool_), out,
+                kernels.workspace(self.n_task, max(J.shape)))
         kernels.repeat(self.kernel_id, 1, *args)  # compile outside the timing
         best = float("inf")
         for _ in range(repeats):
@@ -178,7 +183,7 @@ class HybridControl(_Law):
 
     def _kernel(self, out, J, X_e, V_e, F_e, F_d, g, dt) -> None:
         kernels.hybrid(J, X_e, V_e, F_e, F_d, g, dt, self.delta, self.gain_vector, self.windup_limit,
-                       self._integral, out)
+                       self._integral, out, self._work)
 
 
 class TargetTrackingSerial(_Law):
@@ -214,7 +219,7 @@ class TargetTrackingSerial(_Law):
 
     def _kernel(self, out, J, X_e, V_e, F_e, F_d, g, dt) -> None:
         kernels.tt_serial(J, X_e, V_e, F_e, F_d, g, dt, self.delta, self.axis_weights, self.gain_vector,
-                          self.windup_limit, self._integral, self._prev, self._has_prev, out)
+                          self.windup_limit, self._integral, self._prev, self._has_prev, out, self._work)
 
 
 class TargetTrackingParallel(_Law):
@@ -235,4 +240,4 @@ class TargetTrackingParallel(_Law):
 
     def _kernel(self, out, J, X_e, V_e, F_e, F_d, g, dt) -> None:
         kernels.tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, self.delta, self.gain_vector, self.windup_limit,
-                            self._integral, out)
+                            self._integral, out, self._work)

@@ -164,7 +164,7 @@ class TargetTrackEnv(gym.Env):
 
         # The compiled inner loop (envs/compiled.py), when the robot provides njit hooks
         # (sense, pose_error, task_wrench, sense_params, extra); otherwise the Python loop runs.
-        self.law.prepare(self.law.state_size(self._J))
+        self.law.prepare(self.law.state_size(self._J), max(self._J.shape))
         self._compiled_hooks = compiled
         self._inner_loop = None
         self._inner_args: tuple | None = None
@@ -288,7 +288,7 @@ class TargetTrackEnv(gym.Env):
             dist is not None, dist.params if dist is not None else np.zeros(5), self.disturbance_body,
             self._f_dist, self._zero3, self.tool_body,
             law.kernel_id, law.gain_vector, law.windup_limit, axis_w, law._integral, law._prev, law._has_prev,
-            self._tau,
+            self._tau, law._work,
             log["t"], log["x"], log["x_des"], log["f"], log["f_des"], log["X_e"], log["F_e"], log["tau"],
             log["normal_force"], log["depth"],
         )
@@ -455,6 +455,10 @@ class TargetTrackEnv(gym.Env):
     #: World offset of every marker from the point it marks, so that the surface or the robot does
     #: not hide it from the env's camera (e.g. lifted above a planar arm seen from the top).
     marker_offset = np.zeros(3)
+    #: -1 draws the contact force as the surface's push on the tool (pointing out of the surface,
+    #: toward the robot: visible from a camera on the robot's side); +1 as the tool's push on the
+    #: surface (for a camera on the surface's far side).
+    force_arrow_sign = -1.0
 
     def _task_point(self, x: np.ndarray) -> np.ndarray:
         """World position (plus ``marker_offset``) of the tool point for task pose ``x``."""
@@ -472,9 +476,8 @@ class TargetTrackEnv(gym.Env):
 
     def _render_markers(self) -> list[dict[str, Any]]:
         """Desired path (small green spheres), the desired point now (large green sphere) and the
-        contact force (red arrow from the tool point, ``FORCE_ARROW_SCALE`` m per N). The arrow is the
-        surface's push on the tool, ``-F``, so it points out of the surface toward the robot and stays
-        visible."""
+        contact force (red arrow from the tool point, ``FORCE_ARROW_SCALE`` m per N, drawn as
+        ``force_arrow_sign * F`` so that it points toward the camera's side of the surface)."""
         if not hasattr(self, "_path_cache"):
             self._path_cache = self._path_points()
         sphere, arrow = mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ARROW
@@ -483,7 +486,7 @@ class TargetTrackEnv(gym.Env):
         k = max(self._k - 1, 0)
         markers.append({"type": sphere, "size": np.full(3, 0.016), "pos": self._task_point(self._log["x_des"][k]),
                         "rgba": np.array([0.1, 0.9, 0.2, 1.0])})
-        f = -self._f_world
+        f = self.force_arrow_sign * self._f_world
         norm = float(np.linalg.norm(f))
         if norm > 1e-9:
             z = f / norm

@@ -71,7 +71,7 @@ def make_inner_loop(sense: Callable, pose_error: Callable, task_wrench: Callable
                    delta, force_mask, X_e, V_e, F, F_e, F_d,
                    surf_kind, surf_params, normal, v_t, f_world, f_on_tool, contact_params,
                    dist_on, dist_params, dist_body, f_dist, zero3, tool_body,
-                   law_kind, gains, windup, axis_w, integral, prev, has_prev, tau,
+                   law_kind, gains, windup, axis_w, integral, prev, has_prev, tau, work,
                    log_t, log_x, log_xd, log_f, log_fd, log_Xe, log_Fe, log_tau, log_fn, log_depth):
         n = delta.size
         nu = tau.size
@@ -92,11 +92,12 @@ def make_inner_loop(sense: Callable, pose_error: Callable, task_wrench: Callable
             for i in range(n):
                 F_e[i] = (F_d[i] - F[i]) * force_mask[i]
             if law_kind == HYBRID:
-                hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, tau)
+                hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, tau, work)
             elif law_kind == TT_SERIAL:
-                tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev, tau)
+                tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev, tau,
+                          work)
             elif law_kind == TT_PARALLEL:
-                tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, tau)
+                tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, tau, work)
             for j in range(nu):
                 ctrl[j] = tau[j]
             for j in range(qfrc_applied.size):

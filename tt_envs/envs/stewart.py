@@ -9,6 +9,7 @@ from typing import Any
 import mujoco
 import numpy as np
 from gymnasium.utils import EzPickle
+from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingParallel
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive, reject_unknown
@@ -17,11 +18,17 @@ from tt_envs.robots.stewart import (
     ForwardKinematics,
     LegMasses,
     StewartPlatform,
-    euler_rate_matrix,
-    euler_xyz,
+    euler_rate_matrix_into,
+    euler_xyz_into,
+    fk_kernel,
+    gravity_kernel,
     invert_kernel,
+    jacobian_kernel,
     rotation_exp,
     rotation_xyz,
+    sense_kernel,
+    velocity_kernel,
+    wrap_angle,
 )
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
 from tt_envs.tasks.trajectories import AxisTrajectory, Sinusoid
@@ -109,6 +116,11 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     ``gravity=True`` simulates -9.81 m/s^2 along z and every controller adds the same leg-space
     gravity compensation ``g`` (:meth:`StewartPlatform.gravity_leg_forces`, a solve with ``J^-T``).
 
+    ``inner_loop="compiled"`` (default) runs the 1 kHz loop in numba (``envs/compiled.py``, with the
+    hooks ``_sense_kernel``, ``_pose_error_kernel``, ``_task_wrench_kernel`` at the bottom of this
+    module); ``"python"`` is the reference loop it equals (tests/test_compiled_loop.py). Both call the
+    same kinematics kernels (``robots/stewart.py``).
+
     ## Action Space
     ``Box(-1, 1, (k,), float32)``, one entry per gain of the chosen controller (``env.unwrapped.
     action_gains``): target_tracking ``[kp, ki, kd, c_f]``, hybrid ``[kp, ki, kd, c1, c2]``,
@@ -186,9 +198,14 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     | divergence_penalty | 100.0 | reward of the step on which the simulation diverged |
     | max_joint_speed | 100.0 | m/s or rad/s above which the simulation counts as diverged |
     | render_mode | ``None`` | ``"human"`` or ``"rgb_array"`` |
+    | inner_loop | ``"compiled"`` | ``"compiled"`` (numba, envs/compiled.py) or ``"python"`` (the reference loop) |
     """
 
     axis_names = ("x", "y", "z", "rx", "ry", "rz")
+    # The camera looks down on the plane: draw the markers just above it and the force as the push
+    # on the plane (upward), where the platform does not hide them.
+    marker_offset = np.array([0.0, 0.0, 0.03])
+    force_arrow_sign = 1.0
 
     def __init__(
         self,
@@ -217,6 +234,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         divergence_penalty: float = 100.0,
         max_joint_speed: float = 100.0,
         render_mode: str | None = None,
+        inner_loop: str = "compiled",
         **unknown: Any,
     ):
         reject_unknown(type(self).__name__, unknown, list(self._keywords()))
@@ -227,6 +245,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         check_choice("controller", controller, list(SELECTIONS))
         check_choice("pose_source", pose_source, ["simulator", "fk"])
         check_choice("action_mode", action_mode, ["gains"])
+        check_choice("inner_loop", inner_loop, ["compiled", "python"])
         if not isinstance(gravity, (bool, np.bool_)):
             raise ValueError(f"gravity={gravity!r} must be True or False")
         desired_force = check_positive("desired_force", desired_force)
@@ -292,6 +311,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         n_steps = int(round(check_positive("episode_length", episode_length) / physics_dt))
         self._fk_iters = np.zeros(max(n_steps, 1), dtype=np.int64)
         self._fk_res = np.zeros(max(n_steps, 1))
+        self._fk_k = np.zeros(1, dtype=np.int64)   # the compiled sense's physics-step index (self._k)
         self._leg_err_max = 0.0
 
         super().__init__(
@@ -305,6 +325,27 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
             divergence_penalty=divergence_penalty, max_joint_speed=max_joint_speed, render_mode=render_mode,
             camera={"lookat": np.array([0.1, 0.0, 0.6]), "distance": 3.6, "azimuth": 120.0, "elevation": -20.0},
         )
+        if inner_loop == "compiled":
+            self._compiled_hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel,
+                                    self._sense_params(), self._sense_extra())
+
+    def _sense_params(self) -> np.ndarray:
+        """The compiled sense's flags and numbers (indices: see ``_sense_kernel``)."""
+        fk = self._fk
+        return np.array([self.pose_source == "fk", self._needs_J, self.gravity, fk.tol, fk.max_iter,
+                         self._free_dadr], dtype=float)
+
+    def _sense_extra(self) -> tuple:
+        """The arrays the compiled sense reads and writes: the Python hooks' buffers, the FK state and
+        views onto the platform body's ``xpos``/``xmat`` (order: see ``_sense_kernel``)."""
+        d, plat, fk, b = self.data, self.platform, self._fk, self._platform_body
+        return (plat.base_points, plat.platform_points, plat.home_lengths, d.xpos[b], d.xmat[b].reshape(3, 3),
+                self._slide_qadr.astype(np.int64), self._slide_dadr.astype(np.int64),
+                self._q_meas, self._qd_meas, self._q_kin, self._Jinv, self._work,
+                fk.p, fk.R, fk.J_inv, fk._q, fk._res, fk._step, fk._work, fk._tmp,
+                self._fk_k, self._fk_iters, self._fk_res,
+                self._gravity_vec, plat.masses, plat._gA, plat._gwork, plat._gwrench,
+                self._B, self._dang)
 
     @classmethod
     def _keywords(cls) -> tuple[str, ...]:
@@ -343,21 +384,20 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
             Jinv[:] = fk.J_inv
             x[0:3] = fk.p
             fk.velocity(self._qd_meas, v)
-        euler_xyz(R, x[3:6])
+        euler_xyz_into(R, x[3:6])
         if self._needs_J:   # HC: J = (J^-1)^-1, an O(n^3) inversion every step
-            if not invert_kernel(Jinv, self._work, self._J):
-                self._J[:] = np.linalg.pinv(Jinv)
+            jacobian_kernel(Jinv, self._work, self._J)
         else:
             self._J[:] = Jinv
         if self.gravity:
-            plat.gravity_leg_forces(x[0:3], R, self._gravity_vec, self._g, Jinv)
+            plat.gravity_into(x[0:3], R, self._gravity_vec, Jinv, self._g)
 
     def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
         np.subtract(x_d[0:3], x[0:3], out=out[0:3])
         dang = self._dang
         for i in range(3):
-            dang[i] = math.remainder(x_d[3 + i] - x[3 + i], 2 * math.pi)
-        euler_rate_matrix(x[3:6], self._B)
+            dang[i] = wrap_angle(x_d[3 + i] - x[3 + i])
+        euler_rate_matrix_into(x[3], x[4], self._B)
         np.matmul(self._B, dang, out=out[3:6])
 
     def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
@@ -372,6 +412,10 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         self._fk_res[:] = 0.0
         self._leg_err_max = 0.0
         return super().reset(seed=seed, options=options)
+
+    def _run_physics(self, k1: int) -> None:
+        self._fk_k[0] = self._k   # the compiled sense logs FK iterations at this index and counts up
+        super()._run_physics(k1)
 
     def _true_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The platform's pose from qpos (valid after mj_step2, when xpos/xmat are stale)."""
@@ -499,3 +543,72 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     @property
     def observation_layout(self) -> list[tuple[str, int, str]]:
         return list(self._obs_layout)
+
+
+# The compiled loop's hooks (envs/compiled.py): the Python hooks above, statement for statement.
+# params: [fk?, needs_J?, gravity?, fk_tol, fk_max_iter, free_dadr]; extra: StewartPlaneEnv._sense_extra.
+@njit(cache=True)
+def _sense_kernel(params, extra, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:
+    M, N, home, p_true, R_true, slide_qadr, slide_dadr = extra[0:7]
+    q_meas, qd_meas, q_kin, Jinv, work = extra[7:12]
+    fk_p, fk_R, fk_Jinv, fk_q, fk_res, fk_step, fk_work, fk_tmp = extra[12:20]
+    fk_k, fk_iters, fk_resid = extra[20:23]
+    gvec, masses, g_A, g_work, g_wrench = extra[23:28]
+    fd = int(params[5])
+    for i in range(3):
+        tool_pos[i] = p_true[i]
+        tool_vel[i] = qvel[fd + i]
+    if params[0] == 0.0:   # pose from the simulator
+        R = R_true
+        sense_kernel(M, N, p_true, R, Jinv, q_kin)
+        for i in range(3):
+            x[i] = p_true[i]
+            v[i] = tool_vel[i]
+        for i in range(3):
+            v[3 + i] = R[i, 0] * qvel[fd + 3] + R[i, 1] * qvel[fd + 4] + R[i, 2] * qvel[fd + 5]
+    else:                  # numerical FK on the measured leg lengths, warm-started
+        for i in range(6):
+            q_meas[i] = home[i] + qpos[slide_qadr[i]]
+            qd_meas[i] = qvel[slide_dadr[i]]
+        it, resid = fk_kernel(M, N, q_meas, fk_p, fk_R, fk_Jinv, fk_q, fk_res, fk_step, fk_work, fk_tmp,
+                              params[3], int(params[4]))
+        k = fk_k[0]
+        if k < fk_iters.size:
+            fk_iters[k] = it
+            fk_resid[k] = resid
+        R = fk_R
+        for i in range(6):
+            for j in range(6):
+                Jinv[i, j] = fk_Jinv[i, j]
+        for i in range(3):
+            x[i] = fk_p[i]
+        velocity_kernel(fk_Jinv, qd_meas, fk_work, v)
+    fk_k[0] += 1
+    euler_xyz_into(R, x[3:6])
+    if params[1] != 0.0:   # HC: J = (J^-1)^-1
+        jacobian_kernel(Jinv, work, J)
+    else:
+        for i in range(6):
+            for j in range(6):
+                J[i, j] = Jinv[i, j]
+    if params[2] != 0.0:
+        gravity_kernel(M, N, x[0:3], R, Jinv, gvec, masses, g_A, g_work, g_wrench, g)
+
+
+@njit(cache=True)
+def _pose_error_kernel(x_d, x, out, extra) -> None:
+    B, dang = extra[28], extra[29]
+    for i in range(3):
+        out[i] = x_d[i] - x[i]
+        dang[i] = wrap_angle(x_d[3 + i] - x[3 + i])
+    euler_rate_matrix_into(x[3], x[4], B)
+    for i in range(3):
+        out[3 + i] = B[i, 0] * dang[0] + B[i, 1] * dang[1] + B[i, 2] * dang[2]
+
+
+@njit(cache=True)
+def _task_wrench_kernel(f_world, out) -> None:
+    # A point contact at H: the force, and no moment about H.
+    for i in range(3):
+        out[i] = f_world[i]
+        out[3 + i] = 0.0

@@ -27,10 +27,13 @@ velocity with the appendix's ``B`` matrix (:func:`euler_rate_matrix`), ``omega =
   that hold platform and legs at rest, from the statics of the UPS legs (derivation in the method).
 
 Everything here works on plain numpy arrays. The 1 kHz hot path (leg lengths and ``J^-1``, the FK
-Newton loop, the 6x6 solve and the inversion HC needs) runs in numba kernels (:func:`sense_kernel`,
-:func:`fk_kernel`, :func:`solve_kernel`, :func:`invert_kernel`) that allocate nothing; the numpy
-methods (:meth:`StewartPlatform.leg_lengths`, :meth:`StewartPlatform.sense_numpy`) are the
-readable reference the tests hold them to.
+Newton loop, the velocity solve, the inversion HC needs, the gravity compensation, Euler angles,
+``B`` and the angle wrap) runs in numba kernels (:func:`sense_kernel`, :func:`fk_kernel`,
+:func:`velocity_kernel`, :func:`jacobian_kernel`, :func:`gravity_kernel`, :func:`euler_xyz_into`,
+:func:`euler_rate_matrix_into`, :func:`wrap_angle`) that allocate nothing; both of the env's inner
+loops (Python and compiled) call them. A singular ``J^-1`` falls back to :func:`pinv_kernel`. The
+numpy methods (:meth:`StewartPlatform.leg_lengths`, :meth:`StewartPlatform.sense_numpy`,
+:meth:`StewartPlatform.gravity_leg_forces`) are the readable reference the tests hold them to.
 """
 
 from __future__ import annotations
@@ -64,12 +67,19 @@ def rotation_xyz(angles, out: np.ndarray | None = None) -> np.ndarray:
 
 
 def euler_xyz(R: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """XYZ Euler angles ``(a, b, c)`` with ``R = Rx(a) Ry(b) Rz(c)``, ``b`` in ``[-pi/2, pi/2]``."""
+    """XYZ Euler angles ``(a, b, c)`` with ``R = Rx(a) Ry(b) Rz(c)``, ``b`` in ``[-pi/2, pi/2]``
+    (:func:`euler_xyz_into`, the kernel both inner loops call)."""
     out = np.empty(3) if out is None else out
+    euler_xyz_into(np.asarray(R, dtype=float), out)
+    return out
+
+
+@njit(cache=True)
+def euler_xyz_into(R: np.ndarray, out: np.ndarray) -> None:
+    """:func:`euler_xyz` into ``out`` (3), no allocation."""
     out[0] = math.atan2(-R[1, 2], R[2, 2])
     out[1] = math.asin(max(-1.0, min(1.0, R[0, 2])))
     out[2] = math.atan2(-R[0, 1], R[0, 0])
-    return out
 
 
 def euler_rate_matrix(angles, out: np.ndarray | None = None) -> np.ndarray:
@@ -79,13 +89,25 @@ def euler_rate_matrix(angles, out: np.ndarray | None = None) -> np.ndarray:
              [0, cos a,  -sin a cos b  ],
              [0, sin a,   cos a cos b  ]]
     """
-    a, b = float(angles[0]), float(angles[1])
-    ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
     out = np.empty((3, 3)) if out is None else out
+    euler_rate_matrix_into(float(angles[0]), float(angles[1]), out)
+    return out
+
+
+@njit(cache=True)
+def euler_rate_matrix_into(a: float, b: float, out: np.ndarray) -> None:
+    """:func:`euler_rate_matrix` of the angles ``(a, b, .)`` into ``out`` (3x3), no allocation."""
+    ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
     out[0, 0], out[0, 1], out[0, 2] = 1.0, 0.0, sb
     out[1, 0], out[1, 1], out[1, 2] = 0.0, ca, -sa * cb
     out[2, 0], out[2, 1], out[2, 2] = 0.0, sa, ca * cb
-    return out
+
+
+@njit(cache=True)
+def wrap_angle(e: float) -> float:
+    """``e`` wrapped to ``[-pi, pi]`` (``math.remainder(e, 2 pi)``, which numba lacks; exact for
+    ``|e| < pi``)."""
+    return e - 2.0 * math.pi * round(e / (2.0 * math.pi))
 
 
 def rotation_exp(w: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -254,6 +276,129 @@ def fk_kernel(M: np.ndarray, N: np.ndarray, q_meas: np.ndarray, p: np.ndarray, R
         it += 1
 
 
+@njit(cache=True)
+def pinv_kernel(A: np.ndarray, out: np.ndarray) -> None:
+    """``out = pinv(A)`` for a square ``A``: the fallback when ``A`` is singular (numba has no LAPACK
+    here). One-sided Jacobi SVD; singular values below ``n eps sigma_max`` are dropped, as
+    ``np.linalg.pinv`` and ``np.linalg.lstsq`` do. Allocates, but only on that path."""
+    n = A.shape[0]
+    U, V = np.empty((n, n)), np.zeros((n, n))
+    for r in range(n):
+        V[r, r] = 1.0
+        for c in range(n):
+            U[r, c] = A[r, c]
+    for _ in range(60):
+        rotated = False
+        for i in range(n - 1):
+            for j in range(i + 1, n):
+                a = b = g = 0.0
+                for k in range(n):
+                    a += U[k, i] * U[k, i]
+                    b += U[k, j] * U[k, j]
+                    g += U[k, i] * U[k, j]
+                if a == 0.0 or b == 0.0 or abs(g) <= 1e-15 * math.sqrt(a * b):
+                    continue
+                rotated = True
+                zeta = (b - a) / (2.0 * g)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                sn = c * t
+                for k in range(n):
+                    ui, uj = U[k, i], U[k, j]
+                    U[k, i], U[k, j] = c * ui - sn * uj, sn * ui + c * uj
+                    vi, vj = V[k, i], V[k, j]
+                    V[k, i], V[k, j] = c * vi - sn * vj, sn * vi + c * vj
+        if not rotated:
+            break
+    s2 = np.empty(n)   # squared singular values: the squared column norms of U = A V
+    smax = 0.0
+    for j in range(n):
+        acc = 0.0
+        for k in range(n):
+            acc += U[k, j] * U[k, j]
+        s2[j] = acc
+        smax = max(smax, math.sqrt(acc))
+    cut = n * 2.220446049250313e-16 * smax
+    for r in range(n):
+        for c in range(n):
+            acc = 0.0
+            for j in range(n):
+                if s2[j] > 0.0 and math.sqrt(s2[j]) > cut:
+                    acc += V[r, j] * U[c, j] / s2[j]   # v_j u_j^T / sigma_j with u_j = U[:, j] / sigma_j
+            out[r, c] = acc
+
+
+@njit(cache=True)
+def jacobian_kernel(J_inv: np.ndarray, work: np.ndarray, J: np.ndarray) -> None:
+    """HC's ``J = (J^-1)^-1`` (:func:`invert_kernel`); the pseudo-inverse if ``J^-1`` is singular."""
+    if not invert_kernel(J_inv, work, J):
+        pinv_kernel(J_inv, J)
+
+
+@njit(cache=True)
+def velocity_kernel(J_inv: np.ndarray, qdot: np.ndarray, work: np.ndarray, out: np.ndarray) -> None:
+    """Platform velocity ``[v; omega]`` from leg rates: ``J^-1 out = qdot`` (:func:`solve_kernel`);
+    the least-squares solution (:func:`pinv_kernel`) if ``J^-1`` is singular."""
+    if solve_kernel(J_inv, qdot, work, out):
+        return
+    n = J_inv.shape[0]
+    P = np.empty((n, n))
+    pinv_kernel(J_inv, P)
+    for r in range(n):
+        acc = 0.0
+        for k in range(n):
+            acc += P[r, k] * qdot[k]
+        out[r] = acc
+
+
+@njit(cache=True)
+def gravity_kernel(M: np.ndarray, N: np.ndarray, p: np.ndarray, R: np.ndarray, J_inv: np.ndarray,
+                   gravity: np.ndarray, masses: np.ndarray, A: np.ndarray, work: np.ndarray, wrench: np.ndarray,
+                   out: np.ndarray) -> None:
+    """:meth:`StewartPlatform.gravity_leg_forces` without allocation (``masses`` = platform, cylinder,
+    cylinder CG distance, rod, rod CG distance; ``A``, ``work`` 6x6 and ``wrench`` 6 are scratch).
+    ``J_inv`` must be the one at ``(p, R)``."""
+    gx, gy, gz = gravity[0], gravity[1], gravity[2]
+    if gx == 0.0 and gy == 0.0 and gz == 0.0:
+        for i in range(6):
+            out[i] = 0.0
+        return
+    m_p, m_cyl, d_cyl, m_rod, d_rod = masses[0], masses[1], masses[2], masses[3], masses[4]
+    f0, f1, f2 = m_p * gx, m_p * gy, m_p * gz
+    t0 = t1 = t2 = 0.0
+    for i in range(6):
+        rx = R[0, 0] * N[i, 0] + R[0, 1] * N[i, 1] + R[0, 2] * N[i, 2]
+        ry = R[1, 0] * N[i, 0] + R[1, 1] * N[i, 1] + R[1, 2] * N[i, 2]
+        rz = R[2, 0] * N[i, 0] + R[2, 1] * N[i, 1] + R[2, 2] * N[i, 2]
+        lx, ly, lz = p[0] + rx - M[i, 0], p[1] + ry - M[i, 1], p[2] + rz - M[i, 2]
+        q = math.sqrt(lx * lx + ly * ly + lz * lz)
+        wx, wy, wz = J_inv[i, 0], J_inv[i, 1], J_inv[i, 2]
+        gw = wx * gx + wy * gy + wz * gz
+        c = (m_cyl * d_cyl + m_rod * (q - d_rod)) / q
+        hx = m_rod * gw * wx + c * (gx - gw * wx)
+        hy = m_rod * gw * wy + c * (gy - gw * wy)
+        hz = m_rod * gw * wz + c * (gz - gw * wz)
+        f0 += hx
+        f1 += hy
+        f2 += hz
+        t0 += ry * hz - rz * hy
+        t1 += rz * hx - rx * hz
+        t2 += rx * hy - ry * hx
+    wrench[0], wrench[1], wrench[2], wrench[3], wrench[4], wrench[5] = -f0, -f1, -f2, -t0, -t1, -t2
+    for r in range(6):
+        for c in range(6):
+            A[r, c] = J_inv[c, r]
+    if solve_kernel(A, wrench, work, out):
+        return
+    P = np.empty((6, 6))
+    pinv_kernel(A, P)
+    for r in range(6):
+        acc = 0.0
+        for k in range(6):
+            acc += P[r, k] * wrench[k]
+        out[r] = acc
+
+
 def _ring(radius: float, angles) -> np.ndarray:
     return np.array([[radius * math.cos(a), radius * math.sin(a), 0.0] for a in angles])
 
@@ -291,6 +436,10 @@ class StewartPlatform:
         self._L = np.zeros((6, 3))   # leg vectors of leg_lengths
         self._q = np.zeros(6)        # leg lengths of sense() without a q argument
         self.home_lengths = self.leg_lengths(self.home_position, self.home_rotation).copy()
+        lg = self.legs
+        #: ``[platform, cylinder, cylinder_com, rod, rod_com]``: the masses :func:`gravity_kernel` takes.
+        self.masses = np.array([self.platform_mass, lg.cylinder, lg.cylinder_com, lg.rod, lg.rod_com])
+        self._gA, self._gwork, self._gwrench = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros(6)
 
     # ------------------------------------------------------------------ kinematics
     def leg_vectors(self, p: np.ndarray, R: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -375,6 +524,14 @@ class StewartPlatform:
         out[:] = np.linalg.solve(J_inv.T, -wrench)
         return out
 
+    def gravity_into(self, p: np.ndarray, R: np.ndarray, gravity: np.ndarray, J_inv: np.ndarray,
+                     out: np.ndarray) -> np.ndarray:
+        """:meth:`gravity_leg_forces` through the compiled :func:`gravity_kernel` (no allocation; the
+        env's hot path). ``J_inv`` must be the one at ``(p, R)``; all arrays C-contiguous float64."""
+        gravity_kernel(self.base_points, self.platform_points, p, R, J_inv, gravity, self.masses, self._gA,
+                       self._gwork, self._gwrench, out)
+        return out
+
     def leg_forces_for_wrench(self, J_inv: np.ndarray, wrench: np.ndarray) -> np.ndarray:
         """Leg forces whose platform wrench ``J^-T tau`` equals ``wrench`` (a solve with ``J^-T``)."""
         return np.linalg.solve(J_inv.T, wrench)
@@ -432,7 +589,7 @@ class ForwardKinematics:
 
     def velocity(self, qdot: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Platform velocity ``[v; omega]`` from leg rates at the last solution: ``J^-1 out = qdot``
-        (a 6x6 solve: the one non-``J^-1`` operation a velocity measurement in task space needs)."""
-        if not solve_kernel(self.J_inv, qdot, self._work, out):
-            out[:] = np.linalg.lstsq(self.J_inv, qdot, rcond=None)[0]
+        (a 6x6 solve: the one non-``J^-1`` operation a velocity measurement in task space needs;
+        :func:`velocity_kernel`; least squares if ``J^-1`` is singular)."""
+        velocity_kernel(self.J_inv, qdot, self._work, out)
         return out
