@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from tt_envs.linalg import gauss_solve
+
 HYBRID, TT_SERIAL, TT_PARALLEL = 0, 1, 2
 #: Vector rows at the end of the workspace (see ``workspace``).
 _N_VEC_ROWS = 10
@@ -41,44 +43,6 @@ def clamp_integral(integral: np.ndarray, ki: float, windup: float) -> None:
 
 
 @njit(cache=True)
-def _gauss_solve(A: np.ndarray, rhs: np.ndarray, tol: float) -> bool:
-    """Solve ``A X = rhs`` in place (``rhs`` becomes ``X``; ``A`` is destroyed) by Gaussian
-    elimination with partial pivoting: O(n^3), the cost the paper attributes to HC. Returns False
-    if a pivot falls below ``tol`` (singular to working precision)."""
-    n = A.shape[0]
-    m = rhs.shape[1]
-    for c in range(n):
-        p = c
-        best = abs(A[c, c])
-        for r in range(c + 1, n):
-            if abs(A[r, c]) > best:
-                best = abs(A[r, c])
-                p = r
-        if best <= tol:
-            return False
-        if p != c:
-            for k in range(n):
-                A[c, k], A[p, k] = A[p, k], A[c, k]
-            for k in range(m):
-                rhs[c, k], rhs[p, k] = rhs[p, k], rhs[c, k]
-        inv = 1.0 / A[c, c]
-        for r in range(c + 1, n):
-            f = A[r, c] * inv
-            if f != 0.0:
-                for k in range(c, n):
-                    A[r, k] -= f * A[c, k]
-                for k in range(m):
-                    rhs[r, k] -= f * rhs[c, k]
-    for c in range(n - 1, -1, -1):
-        for k in range(m):
-            acc = rhs[c, k]
-            for j in range(c + 1, n):
-                acc -= A[c, j] * rhs[j, k]
-            rhs[c, k] = acc / A[c, c]
-    return True
-
-
-@njit(cache=True)
 def solve2(J: np.ndarray, a: np.ndarray, b: np.ndarray, xa: np.ndarray, xb: np.ndarray, work: np.ndarray) -> None:
     """``J^-1 [a, b]`` into ``xa, xb``. Where ``J`` is singular, the damped least-squares solution
     ``(J^T J + lambda I)^-1 J^T [a, b]`` with a tiny ``lambda``, so a pass through a singularity
@@ -94,7 +58,7 @@ def solve2(J: np.ndarray, a: np.ndarray, b: np.ndarray, xa: np.ndarray, xb: np.n
             A[i, j] = J[i, j]
         rhs[i, 0] = a[i]
         rhs[i, 1] = b[i]
-    if n != nu or not _gauss_solve(A, rhs, 1e-12 * max(scale, 1e-300)):
+    if n != nu or not gauss_solve(A, rhs, 1e-12 * max(scale, 1e-300)):
         N = work[m:m + nu, 0:nu]
         rhs = work[3 * m:3 * m + nu, 0:2]
         for j in range(nu):
@@ -113,7 +77,7 @@ def solve2(J: np.ndarray, a: np.ndarray, b: np.ndarray, xa: np.ndarray, xb: np.n
         lam = 1e-10 * (1.0 + scale * scale)
         for j in range(nu):
             N[j, j] += lam
-        _gauss_solve(N, rhs, 0.0)
+        gauss_solve(N, rhs, 0.0)
     for j in range(nu):
         xa[j] = rhs[j, 0]
         xb[j] = rhs[j, 1]

@@ -169,6 +169,22 @@ class TargetTrackEnv(gym.Env):
         self._inner_loop = None
         self._inner_args: tuple | None = None
 
+    # ------------------------------------------------------------- keywords
+    @classmethod
+    def _keywords(cls) -> tuple[str, ...]:
+        """The keyword names of the robot class's ``__init__`` (its public arguments)."""
+        code = cls.__init__.__code__
+        return code.co_varnames[1:code.co_argcount + code.co_kwonlyargcount]
+
+    def _accept_keywords(self, local_vars: Mapping[str, Any], unknown: Mapping[str, Any]) -> None:
+        """Reject unknown keywords (naming them and the allowed ones) and record the known ones for
+        pickling (``EzPickle``). Call first thing in a robot's ``__init__`` with ``locals()``."""
+        from gymnasium.utils import EzPickle
+
+        names = self._keywords()
+        reject_unknown(type(self).__name__, unknown, list(names))
+        EzPickle.__init__(self, **{k: local_vars[k] for k in names})
+
     # ------------------------------------------------------------------ hooks
     def _sense(self) -> None:  # pragma: no cover - abstract
         raise NotImplementedError

@@ -12,7 +12,7 @@ from gymnasium.utils import EzPickle
 from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
-from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive, reject_unknown
+from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.robots.planar import PlanarArm, planar_fk, planar_gravity, planar_jacobian
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane, RampPlane
@@ -193,9 +193,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         inner_loop: str = "compiled",
         **unknown: Any,
     ):
-        reject_unknown(type(self).__name__, unknown, list(self._keywords()))
-        kwargs = {k: v for k, v in locals().items() if k in self._keywords()}
-        EzPickle.__init__(self, **kwargs)
+        self._accept_keywords(locals(), unknown)
         check_choice("controller", controller, list(SELECTIONS))
         check_choice("surface", surface, ["flat", "ramp"])
         check_choice("disturbance", disturbance, ["none", "force"])
@@ -272,11 +270,6 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
             compiled=(_sense_kernel, _pose_error_kernel, _task_wrench_kernel, self.arm.params, (np.zeros(1),))
             if inner_loop == "compiled" else None,
         )
-
-    @classmethod
-    def _keywords(cls) -> tuple[str, ...]:
-        code = cls.__init__.__code__
-        return code.co_varnames[1:code.co_argcount + code.co_kwonlyargcount]
 
     @staticmethod
     def _place_visuals(model: mujoco.MjModel, surf: Plane) -> None:

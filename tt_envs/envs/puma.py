@@ -12,7 +12,7 @@ from gymnasium.utils import EzPickle
 from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
-from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive, reject_unknown
+from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.envs.compiled import mj_jacSite
 from tt_envs.robots.puma import (
     PumaArm,
@@ -213,9 +213,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         inner_loop: str = "compiled",
         **unknown: Any,
     ):
-        reject_unknown(type(self).__name__, unknown, list(self._keywords()))
-        kwargs = {k: v for k, v in locals().items() if k in self._keywords()}
-        EzPickle.__init__(self, **kwargs)
+        self._accept_keywords(locals(), unknown)
         check_choice("controller", controller, list(SELECTIONS))
         check_choice("action_mode", action_mode, ["gains"])
         check_choice("inner_loop", inner_loop, ["compiled", "python"])
@@ -307,11 +305,6 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         self._rd_key = np.full(3, np.nan)  # the rotation vector _Rd was made from
         self._E = np.zeros((3, 3))
         self._e_rot = np.zeros(3)
-
-    @classmethod
-    def _keywords(cls) -> tuple[str, ...]:
-        code = cls.__init__.__code__
-        return code.co_varnames[1:code.co_argcount + code.co_kwonlyargcount]
 
     # ------------------------------------------------------------- hooks
     def _sense(self) -> None:

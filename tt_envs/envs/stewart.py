@@ -12,7 +12,7 @@ from gymnasium.utils import EzPickle
 from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingParallel
-from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive, reject_unknown
+from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.robots.stewart import (
     GRAVITY,
     ForwardKinematics,
@@ -237,9 +237,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         inner_loop: str = "compiled",
         **unknown: Any,
     ):
-        reject_unknown(type(self).__name__, unknown, list(self._keywords()))
-        kwargs = {k: v for k, v in locals().items() if k in self._keywords()}
-        EzPickle.__init__(self, **kwargs)
+        self._accept_keywords(locals(), unknown)
         if controller == "force":
             raise ValueError(FORCE_REJECTED.format(allowed=list(SELECTIONS)))
         check_choice("controller", controller, list(SELECTIONS))
@@ -346,11 +344,6 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
                 self._fk_k, self._fk_iters, self._fk_res,
                 self._gravity_vec, plat.masses, plat._gA, plat._gwork, plat._gwrench,
                 self._B, self._dang)
-
-    @classmethod
-    def _keywords(cls) -> tuple[str, ...]:
-        code = cls.__init__.__code__
-        return code.co_varnames[1:code.co_argcount + code.co_kwonlyargcount]
 
     # ------------------------------------------------------------------ hooks
     def _measure_legs(self) -> None:

@@ -44,6 +44,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from tt_envs.linalg import invert_into, solve_into
+
 GRAVITY = 9.81
 
 #: Paper Table 7 (base points M_i) and Table 6 (platform points N_i): radius (m) and angles (rad).
@@ -152,76 +154,14 @@ def sense_kernel(M: np.ndarray, N: np.ndarray, p: np.ndarray, R: np.ndarray, J_i
 def solve_kernel(A: np.ndarray, b: np.ndarray, work: np.ndarray, out: np.ndarray) -> bool:
     """``out = A^-1 b`` by Gaussian elimination with partial pivoting (``work`` is n x n scratch;
     ``A`` and ``b`` are untouched). Returns False if ``A`` is singular to working precision."""
-    n = A.shape[0]
-    scale = 0.0
-    for r in range(n):
-        out[r] = b[r]
-        for c in range(n):
-            work[r, c] = A[r, c]
-            scale = max(scale, abs(A[r, c]))
-    for c in range(n):
-        piv = c
-        best = abs(work[c, c])
-        for r in range(c + 1, n):
-            if abs(work[r, c]) > best:
-                best = abs(work[r, c])
-                piv = r
-        if best <= 1e-14 * scale:
-            return False
-        if piv != c:
-            for k in range(n):
-                work[c, k], work[piv, k] = work[piv, k], work[c, k]
-            out[c], out[piv] = out[piv], out[c]
-        for r in range(c + 1, n):
-            f = work[r, c] / work[c, c]
-            if f != 0.0:
-                for k in range(c, n):
-                    work[r, k] -= f * work[c, k]
-                out[r] -= f * out[c]
-    for c in range(n - 1, -1, -1):
-        acc = out[c]
-        for k in range(c + 1, n):
-            acc -= work[c, k] * out[k]
-        out[c] = acc / work[c, c]
-    return True
+    return solve_into(A, b, work, out, 1e-14)
 
 
 @njit(cache=True)
 def invert_kernel(A: np.ndarray, work: np.ndarray, out: np.ndarray) -> bool:
-    """``out = A^-1`` by Gauss-Jordan elimination with partial pivoting: the O(n^3) inversion HC
-    needs for ``J = (J^-1)^-1`` (``work`` is n x n scratch). False if ``A`` is singular."""
-    n = A.shape[0]
-    scale = 0.0
-    for r in range(n):
-        for c in range(n):
-            work[r, c] = A[r, c]
-            out[r, c] = 1.0 if r == c else 0.0
-            scale = max(scale, abs(A[r, c]))
-    for c in range(n):
-        piv = c
-        best = abs(work[c, c])
-        for r in range(c + 1, n):
-            if abs(work[r, c]) > best:
-                best = abs(work[r, c])
-                piv = r
-        if best <= 1e-14 * scale:
-            return False
-        if piv != c:
-            for k in range(n):
-                work[c, k], work[piv, k] = work[piv, k], work[c, k]
-                out[c, k], out[piv, k] = out[piv, k], out[c, k]
-        inv = 1.0 / work[c, c]
-        for k in range(n):
-            work[c, k] *= inv
-            out[c, k] *= inv
-        for r in range(n):
-            if r != c:
-                f = work[r, c]
-                if f != 0.0:
-                    for k in range(n):
-                        work[r, k] -= f * work[c, k]
-                        out[r, k] -= f * out[c, k]
-    return True
+    """``out = A^-1``: the O(n^3) inversion HC needs for ``J = (J^-1)^-1`` (``work`` is n x n
+    scratch). False if ``A`` is singular."""
+    return invert_into(A, work, out, 1e-14)
 
 
 @njit(cache=True)
