@@ -67,3 +67,18 @@ def test_compiled_loop_equals_python_reference_loop(env_id, controller, kwargs):
         np.testing.assert_array_equal(it_c, it_py)
         np.testing.assert_allclose(res_c, res_py, rtol=0, atol=1e-15)   # residuals are ~1e-13 m
         assert (it_py.max() >= 1) == (kwargs["pose_source"] == "fk")   # the FK ran (and was logged) or not
+
+
+@pytest.mark.parametrize("inner_loop", ["python", "compiled"])
+def test_logged_torque_is_what_the_motors_applied(inner_loop):
+    """MuJoCo's own actuator force (gear 1) equals the logged torque, saturated steps included."""
+    env = gym.make("TargetTrack-PUMA-v0", controller="hybrid", inner_loop=inner_loop, agent_dt=0.001,
+                   episode_length=0.05).unwrapped
+    env.reset(seed=0)
+    saturated = 0
+    for k in range(50):
+        env.step(np.zeros(env.action_space.shape))
+        tau = env.episode_log()["tau"][k]
+        np.testing.assert_allclose(env.data.actuator_force, tau, rtol=0, atol=1e-9)
+        saturated += bool(np.any(np.abs(tau) >= env._ctrl_hi - 1e-12))
+    assert saturated > 0  # the first milliseconds push ~1000 N into the wall: the limits bind

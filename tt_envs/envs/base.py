@@ -142,6 +142,9 @@ class TargetTrackEnv(gym.Env):
         self._J = np.zeros((n, nu))
         self._g = np.zeros(nu)
         self._tau = np.zeros(nu)
+        limited = model.actuator_ctrllimited.astype(bool)
+        self._ctrl_lo = np.where(limited, model.actuator_ctrlrange[:, 0], -np.inf)
+        self._ctrl_hi = np.where(limited, model.actuator_ctrlrange[:, 1], np.inf)
         self._tool_pos, self._tool_vel, self._normal = np.zeros(3), np.zeros(3), np.zeros(3)
         self._v_t, self._f_world, self._f_on_tool, self._f_dist = (np.zeros(3) for _ in range(4))
         self._zero3 = np.zeros(3)
@@ -277,7 +280,8 @@ class TargetTrackEnv(gym.Env):
         fd += self.delta * self._F
         log["X_e"][k] = self._X_e
         log["F_e"][k] = self._F_e
-        log["tau"][k] = d.ctrl
+        # What the motors apply: MuJoCo clamps ctrl to each actuator's range.
+        np.clip(d.ctrl, self._ctrl_lo, self._ctrl_hi, out=log["tau"][k])
         log["normal_force"][k] = fn
         log["depth"][k] = depth
         self._k = k + 1
@@ -304,7 +308,7 @@ class TargetTrackEnv(gym.Env):
             dist is not None, dist.params if dist is not None else np.zeros(5), self.disturbance_body,
             self._f_dist, self._zero3, self.tool_body,
             law.kernel_id, law.gain_vector, law.windup_limit, axis_w, law._integral, law._prev, law._has_prev,
-            self._tau, law._work,
+            self._tau, law._work, self._ctrl_lo, self._ctrl_hi,
             log["t"], log["x"], log["x_des"], log["f"], log["f_des"], log["X_e"], log["F_e"], log["tau"],
             log["normal_force"], log["depth"],
         )

@@ -71,7 +71,7 @@ def make_inner_loop(sense: Callable, pose_error: Callable, task_wrench: Callable
                    delta, force_mask, X_e, V_e, F, F_e, F_d,
                    surf_kind, surf_params, normal, v_t, f_world, f_on_tool, contact_params,
                    dist_on, dist_params, dist_body, f_dist, zero3, tool_body,
-                   law_kind, gains, windup, axis_w, integral, prev, has_prev, tau, work,
+                   law_kind, gains, windup, axis_w, integral, prev, has_prev, tau, work, ctrl_lo, ctrl_hi,
                    log_t, log_x, log_xd, log_f, log_fd, log_Xe, log_Fe, log_tau, log_fn, log_depth):
         n = delta.size
         nu = tau.size
@@ -121,7 +121,7 @@ def make_inner_loop(sense: Callable, pose_error: Callable, task_wrench: Callable
                 log_Xe[k, i] = X_e[i]
                 log_Fe[k, i] = F_e[i]
             for j in range(nu):
-                log_tau[k, j] = ctrl[j]
+                log_tau[k, j] = min(max(ctrl[j], ctrl_lo[j]), ctrl_hi[j])  # what the motors apply
             log_fn[k] = fn
             log_depth[k] = depth
             mj_step2(m, d)
