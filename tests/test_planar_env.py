@@ -165,6 +165,7 @@ def test_bad_actions_raise_naming_the_problem(action, match):
     ({"wall_stiffness": float("nan")}, ValueError, "wall_stiffness=nan"),
     ({"desired_force": -10}, ValueError, "desired_force=-10"),
     ({"render_mode": "ascii"}, ValueError, "render_mode='ascii'"),
+    ({"episode_length": 1e-4}, ValueError, "episode_length=0.0001 is shorter than one physics step"),
 ])
 def test_bad_keywords_raise_naming_the_value(kwargs, exc, match):
     with pytest.raises(exc, match=match):

@@ -119,6 +119,9 @@ class TargetTrackEnv(gym.Env):
         if self.frame_skip < 1 or abs(self.frame_skip * self.dt_physics - agent_dt) > 1e-9:
             raise ValueError(f"agent_dt={agent_dt!r} must be a whole multiple of the physics step {self.dt_physics}")
         self.n_physics = int(round(self.episode_length / self.dt_physics))
+        if self.n_physics < 1:
+            raise ValueError(f"episode_length={episode_length!r} is shorter than one physics step "
+                             f"({self.dt_physics} s)")
         self.frame_skip = min(self.frame_skip, self.n_physics)
         self.agent_dt = self.frame_skip * self.dt_physics
         self.metadata = {**self.metadata, "render_fps": max(1, int(round(1.0 / self.agent_dt)))}
