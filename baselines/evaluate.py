@@ -53,15 +53,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.list:
         print("\n".join(available_suites(args.config_dir)))
         return 0
+    if args.suite == "all" and args.cases:
+        print("tt-eval: --cases needs a single --suite", file=sys.stderr)
+        return 2
     names = available_suites(args.config_dir) if args.suite == "all" else [args.suite]
     try:
         suites = [load_suite(name, args.config_dir) for name in names]
-        selections = [s.select(args.cases) for s in suites] if args.suite != "all" or not args.cases else None
+        selections = [s.select(args.cases) for s in suites]
     except SuiteError as exc:
         print(f"tt-eval: {exc}", file=sys.stderr)
-        return 2
-    if selections is None:
-        print("tt-eval: --cases needs a single --suite", file=sys.stderr)
         return 2
     overrides = {} if args.episode_length is None else {"episode_length": args.episode_length}
     for suite, cases in zip(suites, selections, strict=True):

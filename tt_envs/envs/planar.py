@@ -292,14 +292,8 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
             model.geom_rgba[gid, 3] = 1.0
 
     def _sense(self) -> None:
-        q, qd = self.data.qpos, self.data.qvel
-        arm = self.arm
-        arm.fk(q, self._x)
-        arm.jacobian(q, self._J)
-        arm.gravity(q, self._g)
-        np.matmul(self._J, qd, out=self._v)
-        self._tool_pos[0], self._tool_pos[1] = self._x[0], self._x[1]
-        self._tool_vel[0], self._tool_vel[1] = self._v[0], self._v[1]
+        _sense_kernel(self.arm.params, (), 0, 0, self.data.qpos, self.data.qvel, self._x, self._v, self._J, self._g,
+                      self._tool_pos, self._tool_vel)
 
     def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
         _pose_error_kernel(x_d, x, out, ())

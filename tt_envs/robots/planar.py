@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numba import njit
@@ -67,7 +68,7 @@ class PlanarArm:
     masses: tuple[float, float, float] = (2.0, 1.5, 0.5)
     com: tuple[float, float, float] = (0.3, 0.25, 0.075)
 
-    @property
+    @cached_property
     def params(self) -> np.ndarray:
         """The flat parameter vector the kernels take: lengths, masses, CG distances."""
         return np.array([*self.lengths, *self.masses, *self.com], dtype=float)

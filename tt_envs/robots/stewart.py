@@ -133,14 +133,20 @@ def rotation_exp(w: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
 # explicit loops over 6 legs, no allocation. The numpy methods below are the readable reference the
 # tests compare them with.
 @njit(cache=True)
+def _leg(M: np.ndarray, N: np.ndarray, p: np.ndarray, R: np.ndarray, i: int) -> tuple:
+    """Leg ``i``: ``R N_i`` (platform point, world-aligned) and the leg vector ``p + R N_i - M_i`` (Eq. 11)."""
+    rx = R[0, 0] * N[i, 0] + R[0, 1] * N[i, 1] + R[0, 2] * N[i, 2]
+    ry = R[1, 0] * N[i, 0] + R[1, 1] * N[i, 1] + R[1, 2] * N[i, 2]
+    rz = R[2, 0] * N[i, 0] + R[2, 1] * N[i, 1] + R[2, 2] * N[i, 2]
+    return rx, ry, rz, p[0] + rx - M[i, 0], p[1] + ry - M[i, 1], p[2] + rz - M[i, 2]
+
+
+@njit(cache=True)
 def sense_kernel(M: np.ndarray, N: np.ndarray, p: np.ndarray, R: np.ndarray, J_inv: np.ndarray,
                  q: np.ndarray) -> None:
     """Leg lengths ``q`` (Eq. 13) and ``J^-1`` (Eq. 18, ``[v; omega]`` order) at pose ``(p, R)``."""
     for i in range(6):
-        rx = R[0, 0] * N[i, 0] + R[0, 1] * N[i, 1] + R[0, 2] * N[i, 2]
-        ry = R[1, 0] * N[i, 0] + R[1, 1] * N[i, 1] + R[1, 2] * N[i, 2]
-        rz = R[2, 0] * N[i, 0] + R[2, 1] * N[i, 1] + R[2, 2] * N[i, 2]
-        lx, ly, lz = p[0] + rx - M[i, 0], p[1] + ry - M[i, 1], p[2] + rz - M[i, 2]
+        rx, ry, rz, lx, ly, lz = _leg(M, N, p, R, i)
         L = math.sqrt(lx * lx + ly * ly + lz * lz)
         q[i] = L
         wx, wy, wz = lx / L, ly / L, lz / L
@@ -307,10 +313,7 @@ def gravity_kernel(M: np.ndarray, N: np.ndarray, p: np.ndarray, R: np.ndarray, J
     f0, f1, f2 = m_p * gx, m_p * gy, m_p * gz
     t0 = t1 = t2 = 0.0
     for i in range(6):
-        rx = R[0, 0] * N[i, 0] + R[0, 1] * N[i, 1] + R[0, 2] * N[i, 2]
-        ry = R[1, 0] * N[i, 0] + R[1, 1] * N[i, 1] + R[1, 2] * N[i, 2]
-        rz = R[2, 0] * N[i, 0] + R[2, 1] * N[i, 1] + R[2, 2] * N[i, 2]
-        lx, ly, lz = p[0] + rx - M[i, 0], p[1] + ry - M[i, 1], p[2] + rz - M[i, 2]
+        rx, ry, rz, lx, ly, lz = _leg(M, N, p, R, i)
         q = math.sqrt(lx * lx + ly * ly + lz * lz)
         wx, wy, wz = J_inv[i, 0], J_inv[i, 1], J_inv[i, 2]
         gw = wx * gx + wy * gy + wz * gz
