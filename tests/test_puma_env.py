@@ -134,7 +134,7 @@ def test_observation_blocks_match_info_and_return_is_minus_the_error_integral():
             break
     layout = env.observation_layout
     assert [n for n, _, _ in layout][:7] == ["X_e", "V_e", "F_e", "x", "x_des", "f", "f_des"]
-    assert sum(size for _, size, _ in layout) == env.observation_space.shape[0] == 57 + 5
+    assert sum(size for _, size, _ in layout) == env.observation_space.shape[0] == 60 + 5
     blocks, i = {}, 0
     for name, size, _ in layout:
         blocks[name] = obs[i:i + size]
@@ -150,7 +150,8 @@ def test_observation_blocks_match_info_and_return_is_minus_the_error_integral():
 
 def test_divergence_terminates_with_flag_and_finite_observation():
     # A wall far too stiff for the 1 ms explicit contact makes the simulation blow up.
-    env = PumaWallEnv(controller="target_tracking", wall_stiffness=1e9, wall_damping=1e6, episode_length=2.0)
+    env = PumaWallEnv(controller="target_tracking", wall_stiffness=1e9, wall_damping=1e6, episode_length=2.0,
+                      force_limit=1e12)  # the force limit would end it first
     obs, _ = env.reset(seed=0)
     for _ in range(100):
         obs, r, term, trunc, info = env.step(np.zeros(5))

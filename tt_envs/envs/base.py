@@ -23,13 +23,19 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from tt_envs import scenarios
 from tt_envs.control.laws import _Law
 from tt_envs.metrics import error_summary, masked_norms
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
 from tt_envs.tasks.trajectories import AxisTrajectory
 
-ACTION_MODES = ("gains",)
+#: ``action_mode`` keyword values: what the action drives (see the robots' Action Space sections).
+ACTION_MODES = ("gains", "residual", "torque")
+#: Default ``residual_scale`` as a fraction of each actuator's torque limit.
+RESIDUAL_FRACTION = 0.1
+#: Default ``force_limit`` as a multiple of the (keyword) desired force.
+FORCE_LIMIT_FACTOR = 5.0
 
 
 def check_choice(name: str, value: Any, allowed: Sequence[Any]) -> None:
@@ -90,6 +96,13 @@ class TargetTrackEnv(gym.Env):
         render_mode: str | None,
         camera: Mapping[str, Any] | None = None,
         compiled: tuple[Any, Any, Any, np.ndarray, tuple] | None = None,
+        action_mode: str = "gains",
+        residual_scale: float | Sequence[float] | None = None,
+        randomize: bool | Mapping[str, Any] = False,
+        force_limit: float | None = None,
+        safety_penalty: float = 100.0,
+        offset_range: tuple[float, float] = (0.0, 0.0),
+        max_amplitude: float = math.inf,
     ):
         self.model = model
         self.data = mujoco.MjData(model)
@@ -109,6 +122,11 @@ class TargetTrackEnv(gym.Env):
         self.surface = surface
         self.contact = contact
         self.tool_body = tool_body
+        self.force_direction = self.desired_force / np.linalg.norm(self.desired_force)
+        if disturbance is None:
+            # A zero-amplitude disturbance along the surface normal, so that a scenario can switch one on
+            # (adding a zero force changes no result).
+            disturbance = SinusoidalForce(amplitude=0.0, frequency=1.0, direction=tuple(surface.normal))
         self.disturbance = disturbance
         self.disturbance_body = disturbance_body
         self._q_start = np.array(q_start, dtype=float)  # a copy: init_qpos is never edited in place
@@ -132,6 +150,28 @@ class TargetTrackEnv(gym.Env):
         self.force_scale = check_positive("force_scale", force_scale)
         self.divergence_penalty = check_positive("divergence_penalty", divergence_penalty, allow_zero=True)
         self.max_joint_speed = check_positive("max_joint_speed", max_joint_speed)
+        check_choice("action_mode", action_mode, ACTION_MODES)
+        self.action_mode = action_mode
+        f0 = float(np.linalg.norm(self.desired_force))
+        self.force_limit = (FORCE_LIMIT_FACTOR * f0 if force_limit is None
+                            else check_positive("force_limit", force_limit))
+        if self.force_limit <= f0:
+            raise ValueError(f"force_limit={force_limit!r} N must exceed the desired force {f0} N")
+        self.safety_penalty = check_positive("safety_penalty", safety_penalty, allow_zero=True)
+        if not (model.actuator_ctrllimited.all() and model.nu > 0):
+            raise RuntimeError("every actuator needs a ctrlrange: torque and residual actions scale with it")
+        self.torque_limit = np.abs(model.actuator_ctrlrange).max(axis=1)
+        checked = self._check_residual_scale(residual_scale, model.nu)
+        self.residual_scale = RESIDUAL_FRACTION * self.torque_limit if checked is None else checked
+        self.max_amplitude = float(max_amplitude)
+        self.nominal_scenario = self._scenario_of_objects()
+        try:
+            self.randomization = scenarios.resolve_ranges(randomize, self.nominal_scenario, offset_range,
+                                                          self.max_amplitude)
+        except scenarios.ScenarioError as exc:
+            raise ValueError(str(exc)) from None
+        self.scenario = dict(self.nominal_scenario)
+        self._surface_point0 = surface.params[0:3].copy()
         if render_mode is not None:
             check_choice("render_mode", render_mode, self.metadata["render_modes"])
         self.render_mode = render_mode
@@ -159,9 +199,20 @@ class TargetTrackEnv(gym.Env):
         }
         self._k = self.n_physics  # step() refuses to run until reset()
         self._diverged = False
+        self._force_exceeded = False
         self._gain_log10 = np.zeros(len(self.action_gains))
+        # Force-sensor model (scenario): the controller sees F + mask (bias + noise[k]).
+        self._noise = np.zeros((N, n))
+        self._bias = np.zeros(n)
+        self._F_meas, self._F_e_meas = np.zeros(n), np.zeros(n)
+        # What the action adds to (residual) or replaces (torque) the law's output.
+        self._law_on = action_mode != "torque"
+        self._tau_offset = np.zeros(nu)
+        self._tau_script = np.zeros(nu)
+        self._reward_pos_total = self._reward_force_total = self._penalty_total = 0.0
 
-        k_act = len(self.action_gains)
+        k_act = len(self.action_gains) if action_mode == "gains" else nu
+        self._last_action = np.zeros(k_act)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(k_act,), dtype=np.float32)
         self._obs_layout = self._observation_layout()
         n_obs = sum(size for _, size, _ in self._obs_layout)
@@ -216,7 +267,9 @@ class TargetTrackEnv(gym.Env):
             ("qpos", nq, "joint positions"),
             ("qvel", self.model.nv, "joint velocities"),
             ("phase", 3, "sin, cos of the trajectory phase; elapsed fraction t / episode_length"),
-            ("gains", len(self.action_gains), "current log10(K / K0) of each action gain (= action * gain_decades)"),
+            ("task", 3, "the commanded task: desired force (N), trajectory amplitude (m), period (s)"),
+            ("action", len(self._last_action), "gains mode: log10(K / K0) of each action gain (= action * "
+             "gain_decades); residual and torque modes: the last action"),
         ]
 
     def _fill_observation(self) -> np.ndarray:
@@ -224,8 +277,12 @@ class TargetTrackEnv(gym.Env):
         log, d = self._log, self.data
         t = d.time
         ph = self.trajectory.phase_angle(t)
-        parts = (self._X_e, self._V_e, self._F_e, log["x"][k], log["x_des"][k], log["f"][k], log["f_des"][k],
-                 d.qpos, d.qvel, (math.sin(ph), math.cos(ph), t / self.episode_length), self._gain_log10)
+        sc = self.scenario
+        f_des = self.desired_force * self.force_mask + self.delta * self._F_meas
+        parts = (self._X_e, self._V_e, self._F_e_meas, log["x"][k], log["x_des"][k], self._F_meas, f_des,
+                 d.qpos, d.qvel, (math.sin(ph), math.cos(ph), t / self.episode_length),
+                 (sc["desired_force"], sc["trajectory_amplitude"], sc["trajectory_period"]),
+                 self._gain_log10 if self.action_mode == "gains" else self._last_action)
         i = 0
         for p in parts:
             m = len(p)
@@ -246,21 +303,36 @@ class TargetTrackEnv(gym.Env):
         np.subtract(self._v_d, self._v, out=self._V_e)
         self._V_e *= self.delta
 
-    def _physics_step(self) -> None:
-        m, d, k, log = self.model, self.data, self._k, self._log
-        mujoco.mj_step1(m, d)  # positions and velocities of this instant; forces still to be set
-        self._refresh_task_state()
+    def _sense_contact(self, k: int) -> float:
+        """Contact force at the sensed tool state: world force, task wrench ``F``, true force error
+        ``F_e`` and what the sensor reports (``F_meas``, ``F_e_meas``, with noise sample ``k``).
+        Returns the normal force; the penetration depth is left in ``_depth``."""
         depth, rate = self.surface.query(self._tool_pos, self._tool_vel, self._normal)
         n = self._normal
         np.multiply(n, n @ self._tool_vel, out=self._v_t)
         np.subtract(self._tool_vel, self._v_t, out=self._v_t)
         fn = self.contact.force(depth, rate, n, self._v_t, self._f_world)
+        self._depth = depth
         self._task_wrench(self._f_world, self._F)
         np.subtract(self.desired_force, self._F, out=self._F_e)
         self._F_e *= self.force_mask
+        noise = self._noise[min(k, self.n_physics - 1)]
+        for i in range(self.n_task):
+            self._F_meas[i] = self._F[i] + (self._bias[i] + noise[i]) * self.force_mask[i]
+            self._F_e_meas[i] = (self.desired_force[i] - self._F_meas[i]) * self.force_mask[i]
+        return fn
 
-        self.law.compute_into(self._tau, self._J, self._X_e, self._V_e, self._F_e, self.desired_force, self._g,
-                              self.dt_physics)
+    def _physics_step(self) -> None:
+        m, d, k, log = self.model, self.data, self._k, self._log
+        mujoco.mj_step1(m, d)  # positions and velocities of this instant; forces still to be set
+        self._refresh_task_state()
+        fn = self._sense_contact(k)
+        if self._law_on:
+            self.law.compute_into(self._tau, self._J, self._X_e, self._V_e, self._F_e_meas, self.desired_force,
+                                  self._g, self.dt_physics)
+        else:
+            self._tau[:] = 0.0
+        self._tau += self._tau_offset
         d.ctrl[:] = self._tau
         d.qfrc_applied[:] = 0.0
         if fn > 0.0:
@@ -286,7 +358,7 @@ class TargetTrackEnv(gym.Env):
         # What the motors apply: MuJoCo clamps ctrl to each actuator's range.
         np.clip(d.ctrl, self._ctrl_lo, self._ctrl_hi, out=log["tau"][k])
         log["normal_force"][k] = fn
-        log["depth"][k] = depth
+        log["depth"][k] = self._depth
         self._k = k + 1
         mujoco.mj_step2(m, d)
 
@@ -307,11 +379,12 @@ class TargetTrackEnv(gym.Env):
             self._x, self._v, self._J, self._g, self._tool_pos, self._tool_vel,
             traj.kernel_kind, traj.params, traj.base, traj.axis, self._x_d, self._v_d,
             self.delta, self.force_mask, self._X_e, self._V_e, self._F, self._F_e, self.desired_force,
+            self._noise, self._bias, self._F_meas, self._F_e_meas,
             s_kind, s_params, self._normal, self._v_t, self._f_world, self._f_on_tool, self.contact.params,
-            dist is not None, dist.params if dist is not None else np.zeros(5), self.disturbance_body,
+            True, dist.params, self.disturbance_body,
             self._f_dist, self._zero3, self.tool_body,
             law.kernel_id, law.gain_vector, law.windup_limit, axis_w, law._integral, law._prev, law._has_prev,
-            self._tau, law._work, self._ctrl_lo, self._ctrl_hi,
+            self._law_on, self._tau_offset, self._tau, law._work, self._ctrl_lo, self._ctrl_hi,
             log["t"], log["x"], log["x_des"], log["f"], log["f_des"], log["X_e"], log["F_e"], log["tau"],
             log["normal_force"], log["depth"],
         )
@@ -335,11 +408,88 @@ class TargetTrackEnv(gym.Env):
             return True
         return bool(np.abs(d.qvel).max(initial=0.0) > self.max_joint_speed)
 
+    # ------------------------------------------------------------- scenarios
+    @staticmethod
+    def _check_residual_scale(value: Any, nu: int) -> np.ndarray | None:
+        if value is None:
+            return None  # resolved against torque_limit by the caller
+        arr = np.atleast_1d(np.asarray(value, dtype=float)) if not isinstance(value, str) else None
+        if arr is None or arr.ndim != 1 or arr.size not in (1, nu) or not np.isfinite(arr).all() or (arr <= 0).any():
+            raise ValueError(f"residual_scale={value!r} must be None, a number > 0 or {nu} numbers > 0 (N m or N)")
+        return np.broadcast_to(arr, (nu,)).copy()
+
+    def _scenario_of_objects(self) -> dict[str, float]:
+        """The scenario the env's keywords built (no noise, no bias, surface where the keywords put it)."""
+        amp, period = self.trajectory.amplitude_period()
+        k, b, mu, _ = self.contact.params
+        return {"stiffness": float(k), "damping": float(b), "friction": float(mu), "sensor_noise": 0.0,
+                "sensor_bias": 0.0, "disturbance_amplitude": float(self.disturbance.params[0]),
+                "disturbance_frequency": float(self.disturbance.params[1]), "trajectory_amplitude": amp,
+                "trajectory_period": period, "desired_force": float(np.linalg.norm(self.desired_force)),
+                "surface_offset": 0.0}
+
+    def _apply_scenario(self, sc: Mapping[str, float]) -> None:
+        """Write a full scenario into the arrays the inner loops read (in place: the compiled loop holds them)."""
+        if self.trajectory.kernel_kind != 0 and sc["trajectory_amplitude"] <= 0.0:
+            raise ValueError("scenario trajectory_amplitude must be > 0 for the constant-speed stroke (its travel)")
+        cp = self.contact.params
+        cp[0], cp[1], cp[2] = sc["stiffness"], sc["damping"], sc["friction"]
+        self._bias[:] = sc["sensor_bias"]
+        dp = self.disturbance.params
+        dp[0], dp[1] = sc["disturbance_amplitude"], sc["disturbance_frequency"]
+        self.trajectory.set_amplitude_period(sc["trajectory_amplitude"], sc["trajectory_period"])
+        np.multiply(self.force_direction, sc["desired_force"], out=self.desired_force)
+        sp, n = self.surface.params, self.surface.normal
+        sp[0:3] = self._surface_point0 + sc["surface_offset"] * n
+        sp[6] = float(n @ sp[0:3])
+        self.surface.point, self.surface.offset = sp[0:3].copy(), float(sp[6])
+        self.scenario = dict(sc)
+        if hasattr(self, "_path_cache"):
+            del self._path_cache
+
+    def _new_scenario(self, options: Mapping[str, Any] | None) -> dict[str, float]:
+        options = dict(options or {})
+        unknown = set(options) - {"scenario"}
+        if unknown:
+            raise ValueError(f"reset options {sorted(unknown)} are not supported; allowed: ['scenario']")
+        try:
+            pinned = scenarios.check_scenario(options.get("scenario") or {}, self.max_amplitude)
+        except scenarios.ScenarioError as exc:
+            raise ValueError(str(exc)) from None
+        sc = scenarios.draw(self.np_random, self.randomization, self.nominal_scenario)
+        sc.update(pinned)
+        return sc
+
     # ------------------------------------------------------------- gym API
     def _apply_action(self, action: np.ndarray) -> None:
-        np.multiply(action, self.gain_decades, out=self._gain_log10)
-        self.law.set_gains({name: self.nominal_gains[name] * 10.0 ** self._gain_log10[i]
-                            for i, name in enumerate(self.action_gains)})
+        self._last_action[:] = action
+        if self.action_mode == "gains":
+            np.multiply(action, self.gain_decades, out=self._gain_log10)
+            self.law.set_gains({name: self.nominal_gains[name] * 10.0 ** self._gain_log10[i]
+                                for i, name in enumerate(self.action_gains)})
+        elif self.action_mode == "residual":
+            np.multiply(action, self.residual_scale, out=self._tau_offset)
+        else:
+            np.multiply(action, self.torque_limit, out=self._tau_offset)
+
+    def scripted_torque(self) -> np.ndarray:
+        """The torques the env's own law (``controller``, current gains) would apply now.
+
+        For scripted policies in ``"torque"`` mode (:class:`baselines.policies.ScriptedPolicy`):
+        senses the current state exactly as the next physics step will (``mj_forward``, then the same
+        hooks and the same force-sensor sample) and advances the law's integrator by one physics step,
+        so a policy acting every physics step reproduces the inner controller. A copy is returned.
+        """
+        if self._law_on:
+            raise RuntimeError("scripted_torque() is for action_mode='torque', where the env runs no law itself")
+        if self._k >= self.n_physics:
+            raise RuntimeError("scripted_torque() needs a running episode: call reset() first")
+        mujoco.mj_forward(self.model, self.data)
+        self._refresh_task_state()
+        self._sense_contact(self._k)
+        self.law.compute_into(self._tau_script, self._J, self._X_e, self._V_e, self._F_e_meas, self.desired_force,
+                              self._g, self.dt_physics)
+        return self._tau_script.copy()
 
     def _validate_action(self, action: Any) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
@@ -353,8 +503,13 @@ class TargetTrackEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        if options:
-            raise ValueError(f"reset options {sorted(options)} are not supported by this environment")
+        sc = self._new_scenario(options)
+        self._apply_scenario(sc)
+        if sc["sensor_noise"] > 0.0:
+            self._noise[:] = self.np_random.standard_normal(self._noise.shape)
+            self._noise *= sc["sensor_noise"] * self.force_mask
+        else:
+            self._noise[:] = 0.0
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[:] = self._q_start
@@ -362,12 +517,18 @@ class TargetTrackEnv(gym.Env):
         self.law.set_gains(self.nominal_gains)
         self.law.reset()
         self._gain_log10[:] = 0.0
+        self._last_action[:] = 0.0
+        self._tau_offset[:] = 0.0
         self._k = 0
-        self._diverged = False
+        self._diverged = self._force_exceeded = False
+        self._reward_pos_total = self._reward_force_total = self._penalty_total = 0.0
         self._refresh_task_state()
         self._F[:] = 0.0
         np.subtract(self.desired_force, self._F, out=self._F_e)
         self._F_e *= self.force_mask
+        np.multiply(self._bias + self._noise[0], self.force_mask, out=self._F_meas)
+        np.subtract(self.desired_force, self._F_meas, out=self._F_e_meas)
+        self._F_e_meas *= self.force_mask
         for arr in self._log.values():
             arr[:] = 0.0
         self._log["x"][0] = self._x
@@ -375,11 +536,13 @@ class TargetTrackEnv(gym.Env):
         self._log["f_des"][0] = self.force_mask * self.desired_force
         if self.render_mode == "human":
             self.render()
-        return self._fill_observation(), self._info(k0=0, r_pos=0.0, r_force=0.0)
+        info = self._info(k0=0, r_pos=0.0, r_force=0.0)
+        info["scenario"] = dict(self.scenario)
+        return self._fill_observation(), info
 
     def step(self, action):
         a = self._validate_action(action)
-        if self._k >= self.n_physics or self._diverged:
+        if self._k >= self.n_physics or self._diverged or self._force_exceeded:
             raise RuntimeError("step() needs reset() first: the episode has not started or has ended")
         self._apply_action(a)
         k0 = self._k
@@ -387,22 +550,31 @@ class TargetTrackEnv(gym.Env):
         with np.errstate(all="ignore"):
             self._run_physics(k1)
         diverged = self._check_diverged()
+        penalty = 0.0
         if diverged:
             self._diverged = True
             r_pos, r_force = 0.0, 0.0
-            reward = -self.divergence_penalty
+            penalty = self.divergence_penalty
         else:
             dt = self.dt_physics
             e_pos = float(masked_norms(self._log["X_e"][k0:k1], self.delta).sum())
             e_force = float(masked_norms(self._log["F_e"][k0:k1], self.force_mask).sum())
             r_pos = -self.position_weight * dt * e_pos / self.position_scale
             r_force = -self.force_weight * dt * e_force / self.force_scale
-            reward = r_pos + r_force
-        terminated = diverged
-        truncated = (not diverged) and self._k >= self.n_physics
+            if self._log["normal_force"][k0:k1].max(initial=0.0) > self.force_limit:
+                self._force_exceeded = True
+                penalty = self.safety_penalty
+        reward = r_pos + r_force - penalty
+        self._reward_pos_total += r_pos
+        self._reward_force_total += r_force
+        self._penalty_total += penalty
+        terminated = diverged or self._force_exceeded
+        truncated = (not terminated) and self._k >= self.n_physics
         info = self._info(k0=k0, r_pos=r_pos, r_force=r_force)
+        info["penalty"] = penalty
         if terminated or truncated:
             info["episode_metrics"] = self.episode_metrics()
+            info["scenario"] = dict(self.scenario)
         if self.render_mode == "human":
             self.render()
         return self._fill_observation(), float(reward), terminated, truncated, info
@@ -420,7 +592,9 @@ class TargetTrackEnv(gym.Env):
             "reward_position": r_pos, "reward_force": r_force,
             "in_contact": bool(contact.all()) if contact.size else False,
             "contact_fraction": float(contact.mean()) if contact.size else 0.0,
+            "max_normal_force": float(log["normal_force"][k0:self._k].max(initial=0.0)),
             "diverged": self._diverged,
+            "force_limit_exceeded": self._force_exceeded,
         }
 
     # --------------------------------------------------------- episode data
@@ -436,7 +610,13 @@ class TargetTrackEnv(gym.Env):
                             self.delta, self.dt_physics, self.axis_names)
         fn = self._log["normal_force"][: self._k][sel]
         out["contact_fraction"] = float((fn > 0).mean()) if fn.size else 0.0
+        out["max_normal_force"] = float(fn.max(initial=0.0))
         out["diverged"] = float(self._diverged)
+        out["force_limit_exceeded"] = float(self._force_exceeded)
+        # The reward's terms over the whole episode (not windowed): cost == -return exactly.
+        out["combined_error"] = -(self._reward_pos_total + self._reward_force_total)
+        out["penalty"] = self._penalty_total
+        out["cost"] = out["combined_error"] + out["penalty"]
         return out
 
     # ------------------------------------------------------ controller cost

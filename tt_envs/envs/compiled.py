@@ -68,10 +68,11 @@ def make_inner_loop(sense: Callable, pose_error: Callable, task_wrench: Callable
     def inner_loop(k0, k1, t, dt, m, d, qpos, qvel, ctrl, qfrc_applied, xipos,
                    sense_params, extra, x, v, J, g, tool_pos, tool_vel,
                    traj_kind, traj_params, traj_base, traj_axis, x_d, v_d,
-                   delta, force_mask, X_e, V_e, F, F_e, F_d,
+                   delta, force_mask, X_e, V_e, F, F_e, F_d, noise, bias, F_meas, F_e_meas,
                    surf_kind, surf_params, normal, v_t, f_world, f_on_tool, contact_params,
                    dist_on, dist_params, dist_body, f_dist, zero3, tool_body,
-                   law_kind, gains, windup, axis_w, integral, prev, has_prev, tau, work, ctrl_lo, ctrl_hi,
+                   law_kind, gains, windup, axis_w, integral, prev, has_prev, law_on, tau_offset, tau, work,
+                   ctrl_lo, ctrl_hi,
                    log_t, log_x, log_xd, log_f, log_fd, log_Xe, log_Fe, log_tau, log_fn, log_depth):
         n = delta.size
         nu = tau.size
@@ -91,14 +92,21 @@ def make_inner_loop(sense: Callable, pose_error: Callable, task_wrench: Callable
             task_wrench(f_world, F)
             for i in range(n):
                 F_e[i] = (F_d[i] - F[i]) * force_mask[i]
-            if law_kind == HYBRID:
-                hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, tau, work)
+                # The force sensor's reading, which the law sees (rewards and logs use the true F).
+                F_meas[i] = F[i] + (bias[i] + noise[k, i]) * force_mask[i]
+                F_e_meas[i] = (F_d[i] - F_meas[i]) * force_mask[i]
+            if not law_on:
+                for j in range(nu):
+                    tau[j] = 0.0
+            elif law_kind == HYBRID:
+                hybrid(J, X_e, V_e, F_e_meas, F_d, g, dt, delta, gains, windup, integral, tau, work)
             elif law_kind == TT_SERIAL:
-                tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev, tau,
-                          work)
+                tt_serial(J, X_e, V_e, F_e_meas, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev,
+                          tau, work)
             elif law_kind == TT_PARALLEL:
-                tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, tau, work)
+                tt_parallel(J, X_e, V_e, F_e_meas, F_d, g, dt, delta, gains, windup, integral, tau, work)
             for j in range(nu):
+                tau[j] += tau_offset[j]
                 ctrl[j] = tau[j]
             for j in range(qfrc_applied.size):
                 qfrc_applied[j] = 0.0

@@ -12,7 +12,7 @@ from gymnasium.utils import EzPickle
 from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
-from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
+from tt_envs.envs.base import ACTION_MODES, TargetTrackEnv, check_choice, check_positive
 from tt_envs.robots.planar import PlanarArm, planar_fk, planar_gravity, planar_jacobian
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane, RampPlane
@@ -57,6 +57,12 @@ TT_AXIS_WEIGHTS = (1.0, 1.0, 0.1)
 TORQUE_LIMIT = 150.0
 
 
+#: Default randomisation range of the surface offset (m, > 0 opens a gap; tt_envs/scenarios.py).
+OFFSET_RANGE = (-0.001, 0.001)
+#: Largest trajectory amplitude a scenario may ask for (m).
+MAX_AMPLITUDE = 0.3
+
+
 class PlanarWallEnv(TargetTrackEnv, EzPickle):
     r"""Planar 3-link arm pressing a wall (the paper's 2-D case study, Tables 1-3, Fig. 4).
 
@@ -77,8 +83,16 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     are ``K = K0 * 10 ** (a * gain_decades)``: ``a = 0`` is exactly the nominal controller.
     Non-finite actions or a wrong shape raise ``ValueError``; values outside [-1, 1] are clipped.
 
+    That is ``action_mode="gains"`` (the default). ``"residual"``: ``Box(-1, 1, (nu,), float32)``,
+    one entry per motor (3 joint torques): the nominal law's output plus ``a * residual_scale``
+    (default 0.1 x each motor's torque limit, ``env.unwrapped.residual_scale``). ``"torque"``:
+    ``a * torque_limit`` (``env.unwrapped.torque_limit``), no inner controller and no gravity
+    compensation (``baselines.policies.ScriptedPolicy`` computes HC's or TT's torques in this mode).
+    The gains, residual or torque are held for one agent step (``agent_dt``); ``agent_dt =
+    episode_length`` gives one decision per episode (episode-level gain tuning).
+
     ## Observation Space
-    ``Box(-inf, inf, (30 + k,), float32)``; blocks in order (``env.unwrapped.observation_layout``):
+    ``Box(-inf, inf, (33 + k,), float32)`` (k = action size); blocks in order (``env.unwrapped.observation_layout``):
 
     | block | size | meaning |
     |---|---|---|
@@ -92,7 +106,11 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     | qpos | 3 | joint angles (rad) |
     | qvel | 3 | joint rates (rad/s) |
     | phase | 3 | ``sin``, ``cos`` of the trajectory phase; ``t / episode_length`` |
-    | gains | k | current ``log10(K / K0)`` of each action gain |
+    | task | 3 | commanded task: desired force (N), trajectory amplitude (m) and period (s) |
+    | action | k | gains mode: current ``log10(K / K0)`` of each action gain; residual, torque: the last action |
+
+    ``F_e``, ``f`` and ``f_des`` are what the force sensor reports (the scenario's noise and bias
+    included); rewards, logs and metrics use the true contact force.
 
     ## Rewards
     Per agent step, summed over its physics steps ``k`` (``dt = physics_dt``)::
@@ -101,17 +119,33 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         reward_force    = -force_weight    * sum_k dt ||(I-S) F_e(t_k)|| / force_scale
         reward = reward_position + reward_force
 
-    so the episode return is exactly minus the weighted error integral. Both terms are in ``info``.
+    minus ``divergence_penalty`` or ``safety_penalty`` on a terminating step (``info["penalty"]``), so
+    the episode return is exactly minus the weighted error integral minus the penalties
+    (``episode_metrics``: ``cost = -return = combined_error + penalty``). Both terms are in ``info``;
+    ``force_scale`` stays the keyword's value whatever desired force a scenario draws.
 
     ## Episode End
     Truncated at ``episode_length``. Terminated if the simulation diverges (MuJoCo's bad-qacc
     warning, a non-finite state or a joint faster than ``max_joint_speed``): the step's reward is
     ``-divergence_penalty`` and ``info["diverged"]`` is True.
+    Also terminated when the contact normal force exceeds ``force_limit`` (default 5 x
+    ``desired_force``): the step's reward minus ``safety_penalty``, ``info["force_limit_exceeded"]``.
 
     ## Info
     ``time``, ``x``, ``x_des``, ``f``, ``f_des`` (at the last physics step), ``selection`` (delta),
     ``gains``, ``reward_position``, ``reward_force``, ``in_contact``, ``contact_fraction``,
     ``diverged``; at the episode's end also ``episode_metrics`` (paper error functions).
+    Also ``max_normal_force`` (this step), ``force_limit_exceeded``, ``penalty``; ``scenario`` (the
+    episode's scenario parameters) from ``reset`` and at the episode's end, where
+    ``episode_metrics`` also has ``combined_error``, ``penalty``, ``cost`` and ``max_normal_force``.
+
+    ## Randomisation
+    ``randomize=True`` draws a scenario per ``reset`` from ``self.np_random``, uniformly in the
+    default ranges of :mod:`tt_envs.scenarios` (stiffness and damping 0.5-2 x, friction 0-0.2,
+    sensor noise 0-5 % and bias +-5 % of the desired force, a disturbance on the tool link of
+    0-30 % of it at 0.5-2 Hz, trajectory amplitude 0.5-1.25 x and period 0.75-1.5 x, desired
+    force 0.5-1.5 x, surface offset ``OFFSET_RANGE``); a dict gives ranges ``[lo, hi]`` or fixed
+    values per parameter. ``reset(options={"scenario": {...}})`` pins any parameters.
 
     ## Arguments
     | keyword | default | meaning |
@@ -141,12 +175,16 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     | episode_length | 15.0 | s |
     | physics_dt | 0.001 | s |
     | agent_dt | 0.02 | s, a whole multiple of ``physics_dt``; ``episode_length`` gives one decision per episode |
-    | action_mode | ``"gains"`` | only ``"gains"`` so far |
+    | action_mode | ``"gains"`` | also ``"residual"``, ``"torque"`` (see Action Space) |
     | gain_decades | 1.0 | decades of gain per unit action |
+    | residual_scale | ``None`` | N m (N) per unit residual action; ``None``: 0.1 x each motor's torque limit |
+    | randomize | ``False`` | ``True`` (default ranges) or a dict of ranges (see Randomisation) |
     | position_weight, force_weight | 1.0, 1.0 | reward weights |
     | position_scale | 0.01 | m (and rad) that count as one unit of position error |
     | force_scale | ``None`` | N that count as one unit of force error; ``None``: ``desired_force`` |
     | divergence_penalty | 100.0 | reward of the step on which the simulation diverged |
+    | force_limit | ``None`` | N of contact force that ends the episode; ``None``: 5 x ``desired_force`` |
+    | safety_penalty | 100.0 | subtracted from the reward of the step that exceeded ``force_limit`` |
     | max_joint_speed | 100.0 | rad/s above which the simulation counts as diverged |
     | render_mode | ``None`` | ``"human"`` or ``"rgb_array"`` |
     | inner_loop | ``"compiled"`` | ``"compiled"`` (numba, envs/compiled.py) or ``"python"`` (the reference loop) |
@@ -183,11 +221,15 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         agent_dt: float = 0.02,
         action_mode: str = "gains",
         gain_decades: float = 1.0,
+        residual_scale: float | None = None,
+        randomize: bool | dict[str, Any] = False,
         position_weight: float = 1.0,
         force_weight: float = 1.0,
         position_scale: float = 0.01,
         force_scale: float | None = None,
         divergence_penalty: float = 100.0,
+        force_limit: float | None = None,
+        safety_penalty: float = 100.0,
         max_joint_speed: float = 100.0,
         render_mode: str | None = None,
         inner_loop: str = "compiled",
@@ -198,7 +240,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         check_choice("surface", surface, ["flat", "ramp"])
         check_choice("disturbance", disturbance, ["none", "force"])
         check_choice("trajectory", trajectory, ["sinusoid", "constant_velocity"])
-        check_choice("action_mode", action_mode, ["gains"])
+        check_choice("action_mode", action_mode, ACTION_MODES)
         check_choice("inner_loop", inner_loop, ["compiled", "python"])
         if not (isinstance(hand_angle, (int, float)) and abs(hand_angle) < math.pi / 2):
             raise ValueError(f"hand_angle={hand_angle!r} must be a number in (-pi/2, pi/2) rad")
@@ -266,6 +308,8 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
             position_weight=position_weight, force_weight=force_weight, position_scale=position_scale,
             force_scale=desired_force if force_scale is None else force_scale,
             divergence_penalty=divergence_penalty, max_joint_speed=max_joint_speed, render_mode=render_mode,
+            action_mode=action_mode, residual_scale=residual_scale, randomize=randomize, force_limit=force_limit,
+            safety_penalty=safety_penalty, offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,
             camera={"lookat": np.array([0.45, 0.0, 0.0]), "distance": 2.2, "azimuth": 90.0, "elevation": -90.0},
             compiled=(_sense_kernel, _pose_error_kernel, _task_wrench_kernel, self.arm.params, (np.zeros(1),))
             if inner_loop == "compiled" else None,

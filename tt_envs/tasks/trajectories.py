@@ -96,4 +96,23 @@ class AxisTrajectory:
         kernels.axis_trajectory(self.kernel_kind, self.params, self.base, self.axis, float(t), x_d, v_d)
 
     def phase_angle(self, t: float) -> float:
-        return self.profile.phase_angle(t)
+        """The profile's phase at ``t`` from the live ``params`` (which randomisation rewrites)."""
+        p = self.params
+        if self.kernel_kind == kernels.SINUSOID:
+            return p[1] * min(t, p[3]) + p[2]
+        return math.pi * t * p[0] / p[1]  # 2 pi t / period, period = 2 travel / speed
+
+    def amplitude_period(self) -> tuple[float, float]:
+        """``(A, T)``: the sinusoid's amplitude and period, or the stroke's travel and period."""
+        p = self.params
+        if self.kernel_kind == kernels.SINUSOID:
+            return float(p[0]), 2.0 * math.pi / float(p[1])
+        return float(p[1]), 2.0 * float(p[1]) / float(p[0])
+
+    def set_amplitude_period(self, amplitude: float, period: float) -> None:
+        """Rewrite the profile in place (the compiled loop holds ``params``); see :meth:`amplitude_period`."""
+        p = self.params
+        if self.kernel_kind == kernels.SINUSOID:
+            p[0], p[1] = amplitude, 2.0 * math.pi / period
+        else:
+            p[1], p[0] = amplitude, 2.0 * amplitude / period
