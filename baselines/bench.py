@@ -38,6 +38,7 @@ from tqdm import tqdm
 import tt_envs
 from baselines.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
+from tt_envs.envs.base import ACTION_MODES
 
 CONTROLLERS = ("hybrid", "target_tracking")
 
@@ -84,8 +85,8 @@ def bench_inner(env_id: str, controller: str, n_steps: int, repeats: int) -> flo
     return best / n_steps * 1e6
 
 
-def bench_env_step(env_id: str, controller: str, n_agent_steps: int, repeats: int) -> float:
-    env = gym.make(env_id, controller=controller)
+def bench_env_step(env_id: str, controller: str, n_agent_steps: int, repeats: int, **kwargs: Any) -> float:
+    env = gym.make(env_id, controller=controller, **kwargs)
     env.reset(seed=0)
     zero = np.zeros(env.action_space.shape)
 
@@ -180,6 +181,10 @@ def markdown(results: dict[str, Any]) -> str:
             f"| {r['env_step_per_s']['hybrid']:.0f} | {r['env_step_per_s']['target_tracking']:.0f} "
             f"| {r['async_steps_per_s']:.0f} | {r['law_us'].get('hybrid', float('nan')):.1f} "
             f"| {r['law_us'].get('target_tracking', float('nan')):.1f} |")
+    lines += ["", "env.step/s per action mode (TT, randomize=True, default agent_dt 20 ms):", "",
+              "| env | " + " | ".join(ACTION_MODES) + " |", "|---" * (len(ACTION_MODES) + 1) + "|"]
+    for env_id, r in results["envs"].items():
+        lines.append(f"| {env_id} | " + " | ".join(f"{r['env_step_per_s_mode'][m]:.0f}" for m in ACTION_MODES) + " |")
     s = results["law_scaling"]
     lines += ["", "Laws on synthetic chains (µs per call; kernel = compiled code calling the compiled law, "
               "Python = the law object called from Python):", "",
@@ -215,6 +220,9 @@ def main(argv: list[str] | None = None) -> int:
         r["inner_us"] = {c: bench_inner(env_id, c, n_phys, repeats) for c in CONTROLLERS}
         r["ratio"] = {c: r["raw_us"] / r["inner_us"][c] for c in CONTROLLERS}
         r["env_step_per_s"] = {c: bench_env_step(env_id, c, n_agent, repeats) for c in CONTROLLERS}
+        # TT with randomised scenarios (what training sees), per action mode.
+        r["env_step_per_s_mode"] = {m: bench_env_step(env_id, "target_tracking", n_agent, repeats, action_mode=m,
+                                                      randomize=True) for m in ACTION_MODES}
         r["async_steps_per_s"] = float("nan") if args.no_async else bench_async(env_id, n_agent)
         env = gym.make(env_id).unwrapped
         env.reset(seed=0)
