@@ -4,9 +4,16 @@
     tt-eval --suite planar --cases 3 4 --out /tmp/x    # a subset
     tt-eval --suite puma --video --out /tmp/v          # also OUT/<case>.mp4 and OUT/<case>_frame.png
     tt-eval --list                                     # suites available
+    tt-eval --suite heldout-puma --gains G.yaml --policy RUN_DIR   # the comparison on the held-out set
 
 Writes ``OUT/results.json`` (one row per case), ``OUT/results.md`` (ours beside the paper's, plus the
 HC/TT ratios) and ``OUT/<case>.png`` (force and position vs time, desired dashed, actual solid).
+
+A held-out suite (``heldout-planar``, ``heldout-puma``, ``heldout-stewart``; see :mod:`baselines.heldout`)
+runs paper HC, paper TT, the tuned gains (``--gains``) and the trained policy (``--policy``) on every
+held-out scenario and writes ``OUT/results.json`` (every episode and the summary), ``OUT/results.md``
+(method x mean/std/median/worst/best cost, safety, ratios to paper TT; the cost per scenario) and
+``OUT/cost_per_scenario.png``, ``OUT/representative_scenario.png``. ``--suite all`` is the paper suites only.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from tqdm import tqdm
 
+from baselines.heldout import HELDOUT_PREFIX, HeldoutError, heldout_suite_names
 from baselines.io import atomic_write_bytes
 from baselines.plots import plot_case
 from baselines.report import write_reports
@@ -33,10 +41,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="tt-eval", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--suite", default="planar",
-                   help="suite name: a YAML file in --config-dir (default: planar); 'all' runs every suite")
+                   help="suite name: a YAML file in --config-dir (default: planar); 'all' runs every paper suite; "
+                        "heldout-planar|heldout-puma|heldout-stewart compares the methods on the held-out scenarios")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default: results/SUITE; with --suite all, OUT/SUITE per suite)")
-    p.add_argument("--cases", nargs="*", default=None, help="run only these cases")
+    p.add_argument("--cases", nargs="*", default=None,
+                   help="run only these cases (held-out suites: these scenario names)")
     p.add_argument("--config-dir", type=Path, default=DEFAULT_CONFIG_DIR, help="where suite YAML files live")
     p.add_argument("--episode-length", type=float, default=None, help="override every case's episode length (s)")
     p.add_argument("--seed", type=int, default=0)
@@ -45,14 +55,28 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write OUT/<case>.mp4 (25 fps) and a still OUT/<case>_frame.png (needs MUJOCO_GL=egl "
                         "or a display)")
     p.add_argument("--list", action="store_true", help="list the suites and exit")
+    g = p.add_argument_group("held-out suites (--suite heldout-ROBOT)")
+    g.add_argument("--gains", type=Path, default=None, help="tuned gains YAML (tt-tune): adds the method 'tuned'")
+    g.add_argument("--policy", type=Path, default=None,
+                   help="trained policy (tt-train run dir or its model.zip): adds the method 'trained'")
+    g.add_argument("--scenarios", type=int, default=None, metavar="N", help="run only the first N scenarios")
+    g.add_argument("--heldout-file", type=Path, default=None,
+                   help="a held-out YAML to use instead of configs/heldout/ROBOT.yaml (same robot)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.list:
-        print("\n".join(available_suites(args.config_dir)))
+        print("\n".join(available_suites(args.config_dir) + heldout_suite_names()))
         return 0
+    if args.suite.startswith(HELDOUT_PREFIX):
+        return heldout_main(args)
+    used = [f"--{k.replace('_', '-')}" for k in ("gains", "policy", "scenarios", "heldout_file")
+            if getattr(args, k) is not None]
+    if used:
+        print(f"tt-eval: {' '.join(used)} only apply to a held-out suite (--suite heldout-ROBOT)", file=sys.stderr)
+        return 2
     if args.suite == "all" and args.cases:
         print("tt-eval: --cases needs a single --suite", file=sys.stderr)
         return 2
@@ -72,6 +96,49 @@ def main(argv: list[str] | None = None) -> int:
         run_suite(suite, cases, out, seed=args.seed, overrides=overrides, plots=not args.no_plots, video=args.video)
         print((out / "results.md").read_text())
     return 0
+
+
+def heldout_main(args: argparse.Namespace) -> int:
+    """``--suite heldout-ROBOT``: every method on every held-out scenario (:mod:`baselines.heldout`)."""
+    from baselines.heldout import build_methods, load_heldout_set, run_heldout, select_scenarios
+    from baselines.report import heldout_summary_table
+
+    if args.video:
+        print("tt-eval: --video is for the paper suites; held-out suites write figures only", file=sys.stderr)
+        return 2
+    try:
+        heldout = load_heldout_set(args.suite, args.heldout_file)
+        overrides = {} if args.episode_length is None else {"episode_length": args.episode_length}
+        if overrides:
+            heldout = _with_env_kwargs(heldout, overrides)
+        scenarios = select_scenarios(heldout.scenarios, args.cases, args.scenarios)
+        methods = build_methods(heldout, gains_path=args.gains, policy_path=args.policy)
+    except HeldoutError as exc:
+        print(f"tt-eval: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or Path("results") / args.suite
+    results = run_heldout(args.suite, heldout, methods, scenarios, out, seed=args.seed, plots=not args.no_plots,
+                          overrides=overrides)
+    print(f"# {args.suite}: {len(scenarios)} scenarios x {len(methods)} methods, {results['wall_time_s']:.1f} s\n")
+    print(heldout_summary_table(results))
+    print(f"representative scenario (median paper_tt cost): {results['representative_scenario']}")
+    print(f"wrote {out / 'results.json'}, {out / 'results.md'}" + (" and figures" if results.get("figures") else ""))
+    return 0
+
+
+def _with_env_kwargs(heldout, extra: dict):
+    """The held-out set with some env keywords replaced (``--episode-length``)."""
+    import copy
+    import dataclasses
+
+    env_kwargs = {**heldout.env_kwargs, **extra}
+    if dataclasses.is_dataclass(heldout):
+        return dataclasses.replace(heldout, env_kwargs=env_kwargs)
+    if hasattr(heldout, "_replace"):  # a NamedTuple
+        return heldout._replace(env_kwargs=env_kwargs)
+    clone = copy.copy(heldout)
+    clone.env_kwargs = env_kwargs
+    return clone
 
 
 def run_suite(suite, cases, out: Path, *, seed: int, overrides: dict, plots: bool, video: bool = False) -> list[dict]:

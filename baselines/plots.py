@@ -44,3 +44,84 @@ def plot_case(path, title: str, log: dict[str, np.ndarray], meta: dict[str, Any]
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
+
+
+#: One colour per held-out method, the same in every figure.
+METHOD_COLOURS = {"paper_hc": "tab:orange", "paper_tt": "tab:blue", "tuned": "tab:green", "trained": "tab:red"}
+
+
+def _save(fig, path) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def plot_heldout_costs(path, title: str, rows: list[dict[str, Any]], methods: list[str]) -> None:
+    """Grouped bars: the cost of every method on every held-out scenario (log scale when the spread is wide),
+    safety terminations hatched; the methods' means as horizontal lines."""
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    by = {(r["scenario"], r["method"]): r for r in rows}
+    n, k = len(scenarios), max(1, len(methods))
+    width = 0.8 / k
+    fig, ax = plt.subplots(figsize=(min(16.0, max(7.5, 0.14 * n * k + 3.0)), 4.8))
+    x = np.arange(n)
+    costs = np.array([r["cost"] for r in rows], dtype=float)
+    positive = costs[np.isfinite(costs) & (costs > 0)]
+    log = positive.size > 0 and positive.max() / positive.min() > 30.0
+    for j, m in enumerate(methods):
+        vals = np.array([by[(s, m)]["cost"] if (s, m) in by else np.nan for s in scenarios], dtype=float)
+        colour = METHOD_COLOURS.get(m, f"C{j}")
+        bars = ax.bar(x + (j - (k - 1) / 2) * width, vals, width, color=colour, label=m)
+        for s, bar in zip(scenarios, bars, strict=True):
+            r = by.get((s, m))
+            if r is not None and (r["force_limit_exceeded"] or r["diverged"]):
+                bar.set_hatch("//")
+                bar.set_edgecolor("k")
+        if np.isfinite(vals).any():
+            ax.axhline(float(np.nanmean(vals)), color=colour, lw=0.9, ls=":")
+    if log:
+        ax.set_yscale("log")
+    ax.set_xticks(x)
+    ax.set_xticklabels(scenarios, rotation=60, ha="right", fontsize=7)
+    ax.set_ylabel("cost = -return" + (" (log)" if log else ""))
+    ax.set_title(title + " (dotted: mean; hatched: safety stop / divergence)", fontsize=9)
+    ax.legend(fontsize=8, ncol=min(k, 4))
+    ax.grid(True, axis="y", which="both", alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_heldout_traces(path, title: str, traces: dict[str, tuple[dict[str, np.ndarray], dict[str, Any]]]) -> None:
+    """One scenario, every method: force along the force axis and position along the trajectory axis vs
+    time (desired dashed, actual solid, as the paper's figures), and the position error norm."""
+    fig, axes = plt.subplots(3, 1, figsize=(8.0, 8.5), sharex=True)
+    drawn_des = False
+    for j, (m, (log, meta)) in enumerate(traces.items()):
+        t = log["t"]
+        names = meta["axis_names"]
+        fa, pa = meta["force_axis"], meta["trajectory_axis"]
+        delta = np.asarray(meta["delta"])
+        colour = METHOD_COLOURS.get(m, f"C{j}")
+        if not drawn_des:
+            # The desired values are the scenario's, the same for every method; a method stopped early has
+            # a shorter log, so draw them from the longest one.
+            longest = max(traces.values(), key=lambda tr: tr[0]["t"].size)[0]
+            axes[0].plot(longest["t"], longest["f_des"][:, fa], "k--", lw=1.2, label="desired", zorder=3)
+            axes[1].plot(longest["t"], longest["x_des"][:, pa], "k--", lw=1.2, label="desired", zorder=3)
+            axes[0].set_ylabel(f"F_{names[fa]} (N)")
+            axes[1].set_ylabel(f"{names[pa]} (m)")
+            drawn_des = True
+        axes[0].plot(t, log["f"][:, fa], "-", color=colour, lw=0.8, alpha=0.8, label=m)
+        axes[1].plot(t, log["x"][:, pa], "-", color=colour, lw=1.1, alpha=0.9, label=m)
+        err = np.sqrt(((log["X_e"] * delta) ** 2).sum(axis=1))
+        axes[2].semilogy(t, err + 1e-12, "-", color=colour, lw=0.9, alpha=0.9, label=m)
+    axes[2].set_ylabel("‖S X_e‖ (m and rad)")
+    axes[2].set_ylim(1e-7, None)
+    axes[2].set_xlabel("t (s)")
+    for ax in axes:
+        ax.legend(loc="best", fontsize=8)
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    _save(fig, path)

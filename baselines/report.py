@@ -108,3 +108,87 @@ def markdown(suite_name: str, rows: Sequence[dict[str, Any]], ratios: Sequence[d
     lines += ["", "Per-case descriptions:", ""]
     lines += [f"- **{r['case']}** ({r['source']}): {r['description']}" for r in rows]
     return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- held-out comparison
+#: Summary columns of the held-out report: (header, summary key).
+HELDOUT_COLUMNS = (
+    ("mean cost", "mean_cost"), ("std", "std_cost"), ("median", "median_cost"), ("worst", "worst_cost"),
+    ("best", "best_cost"), ("mean combined error", "mean_combined_error"),
+    ("safety terminations", "safety_terminations"), ("divergences", "divergences"),
+    ("mean cost / paper_tt", "mean_cost_vs_paper_tt"), ("combined error / paper_tt", "mean_combined_error_vs_paper_tt"),
+    ("scenarios better than paper_tt", "wins_vs_paper_tt"),
+)
+
+
+def heldout_summary_table(results: dict[str, Any]) -> str:
+    """Method x [mean, std, median, worst, best cost, combined error, safety, ratios]: the headline."""
+    head = ["method"] + [h for h, _ in HELDOUT_COLUMNS]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, s in results["summary"].items():
+        cells = [name] + [s.get(k) for _, k in HELDOUT_COLUMNS]
+        cells[-1] = f"{s['wins_vs_paper_tt']}/{s['paired_with_paper_tt']}"
+        lines.append("| " + " | ".join(_fmt(v) for v in cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def heldout_markdown(results: dict[str, Any]) -> str:
+    rows = results["rows"]
+    methods = list(results["summary"])
+    n = results["n_scenarios"]
+    lines = [f"# Held-out comparison `{results['suite']}`", "",
+             f"{results['env_id']}, {n} scenario(s) from `{results['heldout_file']}`, every episode made with the "
+             f"held-out env keywords `{results['heldout_env_kwargs']}`"
+             + (f" and the overrides `{results['overrides']}`" if results.get("overrides") else "")
+             + f", `randomize=False`, reset with seed {results['seed']} + the scenario's index and the scenario "
+             "pinned.", "",
+             "**cost** = minus the episode return = combined error + penalties (lower is better); **combined error** "
+             "= the weighted, normalised error integral `w_x ∫‖S X_e‖dt / x_scale + w_f ∫‖(I-S) F_e‖dt / f_scale`; "
+             "**safety terminations**: episodes ended by the contact-force limit; std is over scenarios (ddof 0); "
+             "ratios are of means, against `paper_tt`.", "",
+             "## Summary", "", heldout_summary_table(results)]
+    lines += ["## Methods", ""]
+    for name, m in results["methods"].items():
+        lines.append(f"- **{name}**: {m['description']}" + (f" (`{m['source']}`)" if m.get("source") else ""))
+        lines += [f"  - note: {note}" for note in m.get("notes", [])]
+    by = {(r["scenario"], r["method"]): r for r in rows}
+    scen = [s["name"] for s in results["scenarios"]]
+    lines += ["", "## Cost per scenario", "",
+              "Cost (combined error in brackets); `S` marks a safety termination, `D` a divergence.", ""]
+    head = ["scenario", *methods, "best"]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in scen:
+        cells, done = [s], [m for m in methods if (s, m) in by]
+        for m in methods:
+            r = by.get((s, m))
+            if r is None:
+                cells.append("-")
+                continue
+            flags = ("S" if r["force_limit_exceeded"] else "") + ("D" if r["diverged"] else "")
+            cells.append(f"{_fmt(r['cost'])} ({_fmt(r['combined_error'])}){' ' + flags if flags else ''}")
+        cells.append(min(done, key=lambda m: by[(s, m)]["cost"]) if done else "-")
+        lines.append("| " + " | ".join(cells) + " |")
+    resolved = {r["scenario"]: r.get("scenario_resolved") or {} for r in rows}
+    params: list[str] = []
+    for s in results["scenarios"]:
+        params += [k for k in (*s, *resolved.get(s["name"], {})) if k != "name" and k not in params]
+    if params:
+        lines += ["", "## Scenario parameters", "",
+                  "The values the episodes ran with (`info['scenario']`); the held-out file pins those it names, "
+                  "the others are the env's defaults (`-`: not reported).", "",
+                  "| scenario | " + " | ".join(params) + " |", "|" + "---|" * (len(params) + 1)]
+        for s in results["scenarios"]:
+            used = {**s, **resolved.get(s["name"], {})}
+            lines.append("| " + " | ".join([s["name"]] + [_fmt(used.get(k)) for k in params]) + " |")
+    if results.get("figures"):
+        lines += ["", "## Figures", "", "![cost per scenario](cost_per_scenario.png)", "",
+                  f"Scenario `{results.get('representative_scenario')}` (the median cost of `paper_tt`), "
+                  "desired dashed, actual solid:", "", "![representative scenario](representative_scenario.png)"]
+    lines += ["", f"Wall time {results.get('wall_time_s', 0.0):.1f} s (the first episode includes the compiled "
+              "inner loop's one-off build)."]
+    return "\n".join(lines) + "\n"
+
+
+def write_heldout_reports(out_dir, results: dict[str, Any]) -> None:
+    atomic_write_json(f"{out_dir}/results.json", results)
+    atomic_write_text(f"{out_dir}/results.md", heldout_markdown(results))

@@ -30,10 +30,14 @@ class CaseResult:
 
 
 def rollout(env: gym.Env, policy: Any, seed: int | None = 0, frames: list | None = None,
-            frame_every: int = 1) -> tuple[float, dict[str, Any], int]:
-    """One episode; returns (return, last info, number of agent steps). With ``frames`` (a list, and
-    an env made with ``render_mode="rgb_array"``), appends a frame every ``frame_every`` agent steps."""
-    obs, info = env.reset(seed=seed)
+            frame_every: int = 1, options: dict[str, Any] | None = None) -> tuple[float, dict[str, Any], int]:
+    """One episode; returns (return, last info, number of agent steps). ``options`` goes to ``reset``
+    (the held-out comparison pins its scenario there: ``{"scenario": {...}}``). With ``frames`` (a list,
+    and an env made with ``render_mode="rgb_array"``), appends a frame every ``frame_every`` agent steps.
+    The info returned is the final step's, except that the reset's ``scenario`` is added when the final
+    step does not carry it."""
+    obs, info = env.reset(seed=seed, options=options)
+    reset_scenario = info.get("scenario")
     total, steps = 0.0, 0
     if frames is not None:
         frames.append(env.render())
@@ -45,6 +49,8 @@ def rollout(env: gym.Env, policy: Any, seed: int | None = 0, frames: list | None
         if frames is not None and (steps % frame_every == 0 or terminated or truncated):
             frames.append(env.render())
         if terminated or truncated:
+            if reset_scenario is not None and "scenario" not in info:
+                info = {**info, "scenario": reset_scenario}
             return total, info, steps
 
 
