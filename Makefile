@@ -22,6 +22,11 @@ test: $(STAMP)
 
 eval: $(STAMP)
 	$(VENV)/bin/tt-eval --suite all --out results
+	$(VENV)/bin/tt-eval --suite heldout-puma --policy models/puma_gains --gains models/tuned/puma.yaml
+	$(VENV)/bin/tt-eval --suite heldout-puma --policy models/puma_residual --gains models/tuned/puma_budget1332.yaml \
+		--out results/heldout-puma-residual
+	$(VENV)/bin/tt-eval --suite heldout-planar --policy models/planar_gains --gains models/tuned/planar.yaml
+	$(VENV)/bin/tt-eval --suite heldout-stewart --policy models/stewart_gains --gains models/tuned/stewart.yaml
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

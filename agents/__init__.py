@@ -1,1 +1,3 @@
-"""SB3 training CLI, callbacks and evaluation of trained agents (issue: learned gains; not built yet)."""
+"""Learned and tuned gains: ``tt-train`` (SB3 PPO/SAC, agents.train), ``tt-tune`` (Optuna CMA-ES/TPE
+over constant gains, agents.tune), the trained-policy bundle (agents.policy.load_trained_policy) and
+a quick held-out comparison (``python -m agents.heldout``)."""

@@ -1,0 +1,129 @@
+"""Environment factories and vector envs for training and held-out evaluation.
+
+``SubprocVecEnv`` starts its workers with forkserver/spawn, so each worker must be able to rebuild
+its env from a pickled recipe: :class:`EnvFactory` is a plain dataclass (env id, keywords, optional
+scenario list) whose call imports ``tt_envs`` (registering the ids) and makes the env.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+
+
+@dataclass(frozen=True)
+class EnvFactory:
+    """Picklable ``() -> env``: ``gym.make(env_id, **env_kwargs)``, cycled through ``scenarios`` if given."""
+
+    env_id: str
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    scenarios: Sequence[Mapping[str, Any]] | None = None
+
+    def __call__(self) -> gym.Env:
+        import tt_envs  # noqa: F401  (registers the ids in this process)
+
+        env = gym.make(self.env_id, **dict(self.env_kwargs))
+        if self.scenarios is not None:
+            from tt_envs.wrappers import ScenarioCycle
+
+            env = ScenarioCycle(env, [dict(s) for s in self.scenarios])
+        return env
+
+
+def env_properties(env_id: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """Facts about an env built with these keywords: ``episode_length``, ``agent_dt``, whether it is
+    episode-level (one agent step per episode), ``action_gains``, ``nominal_gains``, ``gain_decades``,
+    ``controller``, ``action_dim``. Builds the env once (cheap: nothing runs or compiles)."""
+    import tt_envs  # noqa: F401
+
+    env = gym.make(env_id, **dict(env_kwargs))
+    try:
+        base = env.unwrapped
+        return {
+            "episode_length": float(base.episode_length),
+            "agent_dt": float(base.agent_dt),
+            "episode_level": bool(base.frame_skip >= base.n_physics),
+            "action_gains": list(base.action_gains),
+            "nominal_gains": {k: float(base.nominal_gains[k]) for k in base.action_gains},
+            "gain_decades": float(base.gain_decades),
+            "controller": getattr(base, "controller", None),
+            "action_dim": int(env.action_space.shape[0]),
+        }
+    finally:
+        env.close()
+
+
+def without_randomize(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in env_kwargs.items() if k != "randomize"}
+
+
+def heldout_env_kwargs(env_id: str, train_kwargs: Mapping[str, Any], heldout_kwargs: Mapping[str, Any]
+                       ) -> dict[str, Any]:
+    """Env keywords for the held-out episodes of a policy trained with ``train_kwargs``.
+
+    The training keywords without ``randomize`` (the scenario comes from the held-out set), then the
+    held-out set's own common keywords (they define the suite, so they win). A policy trained
+    episode-level (``agent_dt >= episode_length``) stays episode-level: ``agent_dt`` becomes the
+    held-out episode length.
+    """
+    kw = without_randomize(train_kwargs)
+    episode_level = env_properties(env_id, train_kwargs)["episode_level"]
+    kw.update(dict(heldout_kwargs))
+    if episode_level:
+        kw["agent_dt"] = env_properties(env_id, kw)["episode_length"]
+    return kw
+
+
+def load_heldout_set(heldout: str, env_id: str):
+    """``tt_envs.scenarios.load_heldout`` with a check that the set belongs to this env."""
+    from tt_envs.scenarios import load_heldout
+
+    hs = load_heldout(heldout)
+    if hs.env_id != env_id:
+        from agents.config import ConfigError
+
+        raise ConfigError(f"eval.heldout={heldout!r} is the held-out set of {hs.env_id}, but the config trains "
+                          f"{env_id}")
+    if not hs.scenarios:
+        from agents.config import ConfigError
+
+        raise ConfigError(f"held-out set {heldout!r} has no scenarios")
+    return hs
+
+
+def make_vec_env(factories: Sequence[EnvFactory], *, subprocess: bool | None = None, reward_floor: float | None = None):
+    """``SubprocVecEnv`` for several factories (``DummyVecEnv`` for one), wrapped in ``VecMonitor``
+    (which logs the true rewards), then in :func:`reward_floor_wrapper` if ``reward_floor`` is set."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    use_subproc = len(factories) > 1 if subprocess is None else subprocess
+    venv = SubprocVecEnv(list(factories), start_method="forkserver") if use_subproc else DummyVecEnv(list(factories))
+    venv = VecMonitor(venv)
+    return venv if reward_floor is None else reward_floor_wrapper(venv, reward_floor)
+
+
+def reward_floor_wrapper(venv, floor: float):
+    """Training only: raise each step's reward to at least ``floor`` before the learner sees it.
+
+    A diverged or over-force episode costs ``divergence_penalty`` / ``safety_penalty`` (100), two
+    orders of magnitude above a typical episode's cost (~0.5-5). With exploration noise a few such
+    episodes per batch then dominate the reward statistics (VecNormalize's scale, PPO's advantage
+    normalisation), and the signal that ranks the stable gains drowns. A floor of e.g. -20 still makes
+    a failure the worst outcome by far. Evaluation, ``train_summary.json`` and ``rollout/ep_rew_mean``
+    (VecMonitor sits below this wrapper) use the true rewards.
+    """
+    import numpy as np
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class _RewardFloor(VecEnvWrapper):
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            obs, rewards, dones, infos = self.venv.step_wait()
+            return obs, np.maximum(rewards, floor), dones, infos
+
+    return _RewardFloor(venv)

@@ -1,0 +1,240 @@
+"""``tt-train``: train an SB3 agent (PPO or SAC) on a tt_envs env from a YAML config.
+
+    tt-train --config configs/train/puma_gains.yaml                 # -> runs/puma_gains/
+    tt-train --config configs/train/puma_gains.yaml --resume        # continue from the last checkpoint
+    tt-train --config C.yaml --timesteps 2000 --n-envs 1 --env-kwargs episode_length=1.0 --out /tmp/r
+
+The out dir (default ``runs/NAME``) gets ``config.yaml`` (resolved config), ``model.zip`` (the final
+model), ``vecnormalize.pkl``, ``checkpoints/``, ``tb/`` (TensorBoard), ``eval/evaluations.npz`` and
+``train_summary.json`` (timesteps, finished training episodes, wall time, final held-out cost).
+
+Why the final model and not the best one: the held-out scenarios are the test set of the comparison
+with the paper's gains and with ``tt-tune``; picking the checkpoint with the best held-out score
+would tune on the test set and bias that comparison. The periodic held-out evaluations are logged
+only (a learning curve). Training scenarios come from ``randomize`` with worker ``i`` seeded
+``seed + i``; the held-out set is never trained on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from agents.config import ConfigError, algorithm_class, load_config, resolve_policy_kwargs, yaml_dump
+from baselines.io import atomic_write_json, atomic_write_text
+
+OFF_POLICY = ("SAC",)
+#: Run files ``--overwrite`` removes (nothing else in the out dir is touched).
+RUN_FILES = ("config.yaml", "model.zip", "vecnormalize.pkl", "train_summary.json")
+RUN_DIRS = ("checkpoints", "tb", "eval")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="tt-train", description=__doc__.split("\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    p.add_argument("--config", type=Path, required=True, help="training config YAML (configs/train/NAME.yaml)")
+    p.add_argument("--timesteps", type=int, default=None, help="override total_timesteps")
+    p.add_argument("--n-envs", type=int, default=None, help="override n_envs")
+    p.add_argument("--seed", type=int, default=None, help="override seed")
+    p.add_argument("--out", type=Path, default=None, help="output dir (default: runs/NAME)")
+    p.add_argument("--env-kwargs", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
+                   help="override env keywords (values are YAML), e.g. episode_length=1.0")
+    p.add_argument("--set", nargs="+", action="extend", default=[], metavar="KEY=VALUE", dest="sets",
+                   help="override any config key, dotted, e.g. hyperparameters.learning_rate=1e-3")
+    p.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in OUT/checkpoints")
+    p.add_argument("--overwrite", action="store_true", help="delete an earlier run's files in OUT first")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no SB3 log output")
+    return p
+
+
+def resolve_config(args: argparse.Namespace) -> dict[str, Any]:
+    overrides = list(args.sets) + [f"env_kwargs.{kv}" for kv in args.env_kwargs]
+    for key, value in (("total_timesteps", args.timesteps), ("n_envs", args.n_envs), ("seed", args.seed)):
+        if value is not None:
+            overrides.append(f"{key}={value}")
+    return load_config(args.config, overrides)
+
+
+def _comparable(cfg: dict[str, Any]) -> dict[str, Any]:
+    """A config without the keys a resume may change (how long, and the tune defaults)."""
+    return {k: v for k, v in cfg.items() if k not in ("total_timesteps", "tune")}
+
+
+def prepare_out_dir(out: Path, cfg: dict[str, Any], *, resume: bool, overwrite: bool):
+    from agents.checkpoints import latest_checkpoint
+    from agents.config import read_yaml, validate
+
+    ckpt = None
+    if resume:
+        ckpt = latest_checkpoint(out / "checkpoints")
+        if ckpt is None:
+            raise ConfigError(f"--resume: no complete checkpoint in {out / 'checkpoints'}")
+        saved = out / "config.yaml"
+        if saved.is_file() and _comparable(validate(read_yaml(saved), check_env=False)) != _comparable(cfg):
+            raise ConfigError(f"--resume: the config differs from the run's {saved} in more than total_timesteps; "
+                              "resume with the same config (or train into another --out)")
+        if ckpt.steps >= cfg["total_timesteps"]:
+            raise ConfigError(f"--resume: the latest checkpoint has {ckpt.steps} timesteps, already >= "
+                              f"total_timesteps={cfg['total_timesteps']}; raise --timesteps to train longer")
+    elif any((out / f).exists() for f in (*RUN_FILES, *RUN_DIRS)):
+        if not overwrite:
+            raise ConfigError(f"{out} already holds a run; use --resume to continue it, --overwrite to replace it, "
+                              "or another --out")
+        for f in RUN_FILES:
+            (out / f).unlink(missing_ok=True)
+        for d in RUN_DIRS:
+            shutil.rmtree(out / d, ignore_errors=True)
+    out.mkdir(parents=True, exist_ok=True)
+    return ckpt
+
+
+def build_training_env(cfg: dict[str, Any], ckpt) -> Any:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.envs import EnvFactory, make_vec_env
+
+    venv = make_vec_env([EnvFactory(cfg["env_id"], cfg["env_kwargs"]) for _ in range(cfg["n_envs"])],
+                        reward_floor=cfg["reward_floor"])
+    if cfg["normalize"] is False:
+        return venv
+    if ckpt is not None and ckpt.vecnormalize is not None:
+        venv = VecNormalize.load(str(ckpt.vecnormalize), venv)
+        venv.training = True
+        return venv
+    return VecNormalize(venv, **cfg["normalize"])
+
+
+def build_eval_env(cfg: dict[str, Any], heldout_set) -> Any:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.envs import EnvFactory, heldout_env_kwargs, make_vec_env
+
+    kw = heldout_env_kwargs(cfg["env_id"], cfg["env_kwargs"], heldout_set.env_kwargs)
+    venv = make_vec_env([EnvFactory(cfg["env_id"], kw, heldout_set.scenarios)], subprocess=False)
+    if cfg["normalize"] is False:
+        return venv
+    # Statistics are copied from the training env before every evaluation; never updated here.
+    return VecNormalize(venv, training=False, **{**cfg["normalize"], "norm_reward": False})
+
+
+def train(cfg: dict[str, Any], out: Path, *, resume: bool = False, overwrite: bool = False,
+          quiet: bool = False) -> dict[str, Any]:
+    """Run (or resume) one training run into ``out``; returns the summary written to train_summary.json."""
+    t_wall0 = time.perf_counter()
+    heldout_set = None
+    if cfg["eval"] is not None:  # checked before anything in OUT is touched
+        from agents.envs import load_heldout_set
+
+        heldout_set = load_heldout_set(cfg["eval"]["heldout"], cfg["env_id"])
+    ckpt = prepare_out_dir(out, cfg, resume=resume, overwrite=overwrite)
+    atomic_write_text(out / "config.yaml", "# resolved by tt-train; see agents/config.py\n" + yaml_dump(cfg))
+
+    import torch
+
+    from agents.callbacks import EpisodeCounter, HeldoutEval, PeriodicCheckpoint, ProgressBar, RunState
+    from agents.checkpoints import save_model, save_vecnormalize
+
+    # Small MLPs: one torch thread is fastest, and it leaves the cores to the env workers.
+    torch.set_num_threads(1)
+    state = RunState()
+    algo = algorithm_class(cfg["algorithm"])
+    venv = build_training_env(cfg, ckpt)
+    tb = str(out / "tb")
+    if ckpt is None:
+        model = algo(cfg["policy"], venv, seed=cfg["seed"], tensorboard_log=tb, verbose=0 if quiet else 1,
+                     device="cpu", policy_kwargs=resolve_policy_kwargs(cfg["policy_kwargs"]),
+                     **cfg["hyperparameters"])
+    else:
+        model = algo.load(str(ckpt.model), env=venv, device="cpu", tensorboard_log=tb, verbose=0 if quiet else 1)
+        # Fresh, reproducible seeds for the continuation (torch, numpy and worker i: seed + steps + i).
+        model.set_random_seed(cfg["seed"] + ckpt.steps)
+        if ckpt.replay_buffer is not None and cfg["algorithm"] in OFF_POLICY:
+            model.load_replay_buffer(str(ckpt.replay_buffer))
+        state.episodes = int(ckpt.state.get("episodes", 0))
+        state.wall_before_s = float(ckpt.state.get("wall_time_s", 0.0))
+
+    checkpointer = PeriodicCheckpoint(out / "checkpoints", cfg["checkpoint_freq"], state,
+                                      replay_buffer=cfg["algorithm"] in OFF_POLICY)
+    checkpointer.model = model  # also set by learn(); needed if it is interrupted before its first step
+    callbacks: list[Any] = [EpisodeCounter(state), checkpointer]
+    evaluator = None
+    if heldout_set is not None:
+        evaluator = HeldoutEval(build_eval_env(cfg, heldout_set), n_eval_episodes=len(heldout_set.scenarios),
+                                every=cfg["eval"]["eval_freq"], log_dir=out / "eval", verbose=0 if quiet else 1)
+        if ckpt is not None:
+            evaluator.preload(ckpt.steps)
+        callbacks.append(evaluator)
+    if not quiet:
+        callbacks.append(ProgressBar(cfg["total_timesteps"], state, desc=f"tt-train {cfg['name']}"))
+
+    remaining = cfg["total_timesteps"] - model.num_timesteps
+    interrupted = False
+    try:
+        model.learn(total_timesteps=remaining, callback=callbacks, reset_num_timesteps=ckpt is None,
+                    tb_log_name=cfg["name"], progress_bar=False)
+    except KeyboardInterrupt:
+        interrupted = True
+    try:
+        vn = model.get_vec_normalize_env()
+        if model.num_timesteps > 0:
+            checkpointer.save()  # a resumable end point, also after Ctrl-C
+        if interrupted:
+            print(f"tt-train: interrupted at {model.num_timesteps} timesteps; checkpoint saved, continue with "
+                  "--resume", file=sys.stderr)
+            raise KeyboardInterrupt
+        if vn is not None:
+            save_vecnormalize(vn, out / "vecnormalize.pkl")
+        save_model(model, out / "model.zip")
+    finally:
+        venv.close()
+        if evaluator is not None:
+            evaluator.eval_env.close()
+
+    summary: dict[str, Any] = {
+        "name": cfg["name"], "env_id": cfg["env_id"], "algorithm": cfg["algorithm"],
+        "timesteps": int(model.num_timesteps), "episodes": state.episodes,
+        "wall_time_s": state.wall_s(), "wall_time_this_process_s": time.perf_counter() - t_wall0,
+        "n_envs": cfg["n_envs"], "seed": cfg["seed"], "cpu_count": os.cpu_count(),
+        "resumed_from_timesteps": ckpt.steps if ckpt is not None else None,
+    }
+    if heldout_set is not None:
+        from agents.heldout import evaluate_trained
+        from agents.policy import load_trained_policy
+
+        t0 = time.perf_counter()
+        res = evaluate_trained(load_trained_policy(out), cfg["eval"]["heldout"], seed=0)
+        summary["final_heldout"] = {"set": cfg["eval"]["heldout"], "mean_cost": res["mean_cost"],
+                                    "std_cost": res["std_cost"], "n_scenarios": res["n_scenarios"],
+                                    "n_diverged": res["n_diverged"], "eval_wall_s": time.perf_counter() - t0,
+                                    "per_scenario": res["per_scenario"]}
+        summary["final_heldout_mean_cost"] = res["mean_cost"]
+    atomic_write_json(out / "train_summary.json", summary)
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        cfg = resolve_config(args)
+        out = args.out or Path("runs") / cfg["name"]
+        summary = train(cfg, out, resume=args.resume, overwrite=args.overwrite, quiet=args.quiet)
+    except ConfigError as exc:
+        print(f"tt-train: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    msg = (f"tt-train: {summary['name']}: {summary['timesteps']} timesteps, {summary['episodes']} episodes, "
+           f"{summary['wall_time_s']:.1f} s -> {out}")
+    if "final_heldout_mean_cost" in summary:
+        msg += f"; held-out mean cost {summary['final_heldout_mean_cost']:.4g}"
+    print(msg)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
