@@ -16,11 +16,9 @@ from tt_envs.envs.puma import NOMINAL_GAINS
 REPO = Path(__file__).resolve().parents[1]
 PUMA = REPO / "configs" / "train" / "puma_gains.yaml"
 SHORT = ["--env-kwargs", "episode_length=0.2", "--quiet"]
-HAS_CMAES = importlib.util.find_spec("cmaes") is not None
 
 
-@pytest.mark.parametrize("sampler, workers", [("tpe", 1), pytest.param("cmaes", 2, marks=pytest.mark.skipif(
-    not HAS_CMAES, reason="the cmaes package is not installed"))])
+@pytest.mark.parametrize("sampler, workers", [("tpe", 1), ("cmaes", 2)])  # cmaes is in the train extra
 def test_tiny_search_writes_loadable_gains_in_range(tmp_path, sampler, workers):
     out = tmp_path / "puma.yaml"
     assert main(["--config", str(PUMA), "--episodes", "7", "--episodes-per-trial", "2", "--sampler", sampler,
