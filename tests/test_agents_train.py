@@ -60,15 +60,16 @@ def test_shipped_configs_are_valid_and_documented():
 def test_smoke_train_save_reload_evaluate(tmp_path, cfg_path):
     heldout = short_heldout(tmp_path, robot_of(cfg_path))
     out = tmp_path / "run"
-    assert main(smoke_args(cfg_path, out, heldout, 256, "--set", "eval.eval_freq=128", "checkpoint_freq=128")) == 0
+    # A few thousand agent steps: several PPO updates for every config (the residual one's n_steps is 512).
+    assert main(smoke_args(cfg_path, out, heldout, 2048, "--set", "eval.eval_freq=1024", "checkpoint_freq=1024")) == 0
     for name in ("model.zip", "vecnormalize.pkl", "config.yaml", "train_summary.json", "eval/evaluations.npz"):
         assert (out / name).is_file(), name
     assert any((out / "tb").rglob("events.out.tfevents.*"))
     summary = json.loads((out / "train_summary.json").read_text())
-    assert summary["timesteps"] >= 256 and summary["episodes"] > 0 and summary["wall_time_s"] > 0
+    assert summary["timesteps"] >= 2048 and summary["episodes"] > 0 and summary["wall_time_s"] > 0
     assert np.isfinite(summary["final_heldout_mean_cost"]) and summary["final_heldout"]["n_scenarios"] == 2
     with np.load(out / "eval" / "evaluations.npz") as ev:
-        assert list(ev["timesteps"][:2]) == [128, 256] and ev["results"].shape[1] == 2
+        assert list(ev["timesteps"][:2]) == [1024, 2048] and ev["results"].shape[1] == 2
     assert latest_checkpoint(out / "checkpoints").steps == summary["timesteps"]
 
     policy = load_trained_policy(out)
