@@ -39,6 +39,7 @@ import yaml
 import tt_envs  # noqa: F401  (registers the env ids)
 from baselines.policies import NominalPolicy
 from baselines.runner import rollout
+from tt_envs import scenarios as sc
 
 HELDOUT_PREFIX = "heldout-"
 #: The methods in report order; ``paper_tt`` is the reference every ratio is taken against.
@@ -59,14 +60,6 @@ class HeldoutError(ValueError):
 
 
 # ----------------------------------------------------------------------------- the held-out set
-def _scenarios_module():
-    try:
-        from tt_envs import scenarios
-    except ImportError as exc:  # pragma: no cover - only before tt_envs.scenarios exists
-        raise HeldoutError(f"held-out suites need tt_envs.scenarios ({exc})") from None
-    return scenarios
-
-
 def robot_of_suite(suite: str) -> str | None:
     """``"heldout-puma"`` -> ``"puma"``; ``None`` for a paper suite name."""
     return suite[len(HELDOUT_PREFIX):] if suite.startswith(HELDOUT_PREFIX) else None
@@ -74,21 +67,15 @@ def robot_of_suite(suite: str) -> str | None:
 
 def heldout_suite_names() -> list[str]:
     """``heldout-ROBOT`` for every robot with a held-out file in ``configs/heldout/``."""
-    try:
-        sc = _scenarios_module()
-    except HeldoutError:
-        return []
     return [f"{HELDOUT_PREFIX}{r}" for r in sc.ROBOT_ENV_IDS if (Path(sc.HELDOUT_DIR) / f"{r}.yaml").is_file()]
 
 
 def robot_of_env_id(env_id: str) -> str | None:
-    ids = _scenarios_module().ROBOT_ENV_IDS
-    return next((r for r, e in ids.items() if e == env_id), None)
+    return next((r for r, e in sc.ROBOT_ENV_IDS.items() if e == env_id), None)
 
 
 def load_heldout_set(suite: str, path: str | Path | None = None):
     """The held-out set of ``suite`` (``heldout-ROBOT``), or the file ``path`` (which must be that robot's)."""
-    sc = _scenarios_module()
     robot = robot_of_suite(suite)
     if robot not in sc.ROBOT_ENV_IDS:
         raise HeldoutError(f"no held-out suite {suite!r}; held-out suites: "
@@ -155,46 +142,17 @@ def paper_methods(heldout) -> list[Method]:
 REQUIRED_GAINS_KEYS = ("robot", "env_id", "controller", "gains")
 
 
-def _parse_gains_yaml(path: Path) -> dict[str, Any]:
-    """The gains file's mapping, checked for what tt-eval needs (used until ``agents.tune`` exists)."""
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise HeldoutError(f"gains file {path}: not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise HeldoutError(f"gains file {path}: expected a mapping with keys {list(REQUIRED_GAINS_KEYS)}")
-    missing = [k for k in REQUIRED_GAINS_KEYS if k not in data]
-    if missing:
-        raise HeldoutError(f"gains file {path}: missing key(s) {missing}; a gains file (tt-tune) has "
-                           f"{list(REQUIRED_GAINS_KEYS)} and env_kwargs")
-    gains = data["gains"]
-    if not isinstance(gains, dict) or not gains:
-        raise HeldoutError(f"gains file {path}: 'gains' must be a non-empty mapping name -> value, got {gains!r}")
-    for k, v in gains.items():
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
-            raise HeldoutError(f"gains file {path}: gain {k}={v!r} must be a finite number >= 0")
-    env_kwargs = data.get("env_kwargs") or {}
-    if not isinstance(env_kwargs, dict):
-        raise HeldoutError(f"gains file {path}: 'env_kwargs' must be a mapping, got {env_kwargs!r}")
-    return {**data, "gains": {str(k): float(v) for k, v in gains.items()}, "env_kwargs": env_kwargs}
-
-
 def load_gains_file(path: str | Path) -> dict[str, Any]:
-    """A tuned gains file: ``agents.tune.load_gains`` when it exists (it owns the format), else a local parse."""
+    """A tuned gains file, read by ``agents.tune.load_gains`` (the format's owner, beside its writer)."""
+    from agents.tune import load_gains
+
     path = Path(path)
     if not path.is_file():
         raise HeldoutError(f"gains file {path} does not exist (tt-tune writes one; see its --out)")
     try:
-        from agents.tune import load_gains
-    except ImportError:
-        load_gains = None
-    if load_gains is None:
-        data = _parse_gains_yaml(path)
-    else:
-        try:
-            data = dict(load_gains(path))
-        except Exception as exc:  # its own validation errors: say which file, keep its message
-            raise HeldoutError(f"gains file {path}: {exc}") from None
+        data = dict(load_gains(path))
+    except Exception as exc:  # its own validation errors: say which file, keep its message
+        raise HeldoutError(f"gains file {path}: {exc}") from None
     missing = [k for k in REQUIRED_GAINS_KEYS if k not in data]
     if missing:
         raise HeldoutError(f"gains file {path}: missing key(s) {missing}")
