@@ -25,17 +25,8 @@ from typing import Any
 import numpy as np
 
 from agents.envs import EnvFactory, heldout_env_kwargs, load_heldout_set, without_randomize
-
-
-class ZeroAction:
-    """The nominal controller in ``"gains"`` (and ``"residual"``) mode: always the zero action."""
-
-    def __init__(self, action_space: Any):
-        self.action_space = action_space
-
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        return np.zeros(self.action_space.shape, dtype=np.float32), state
+from baselines.policies import NominalPolicy
+from baselines.runner import rollout
 
 
 def evaluate_heldout(policy: Any, env_id: str, env_kwargs: Mapping[str, Any], scenarios: list[dict[str, Any]],
@@ -47,21 +38,11 @@ def evaluate_heldout(policy: Any, env_id: str, env_kwargs: Mapping[str, Any], sc
     """
     env = EnvFactory(env_id, dict(env_kwargs), scenarios)()
     if policy is None:
-        policy = ZeroAction(env.action_space)
+        policy = NominalPolicy(env.action_space)
     rows = []
     try:
         for i in range(len(scenarios)):
-            obs, info = env.reset(seed=seed + i)
-            total, steps = 0.0, 0
-            state, start = None, True
-            while True:
-                action, state = policy.predict(obs, state=state, episode_start=np.array([start]), deterministic=True)
-                start = False
-                obs, reward, terminated, truncated, info = env.step(action)
-                total += float(reward)
-                steps += 1
-                if terminated or truncated:
-                    break
+            total, info, steps = rollout(env, policy, seed=seed + i)  # ScenarioCycle pins scenario i
             m = info.get("episode_metrics", {})
             rows.append({
                 "name": info.get("scenario_name", scenarios[i].get("name", str(i))),
