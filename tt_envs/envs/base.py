@@ -550,6 +550,7 @@ class TargetTrackEnv(gym.Env):
         with np.errstate(all="ignore"):
             self._run_physics(k1)
         diverged = self._check_diverged()
+        fn_max = float(self._log["normal_force"][k0:k1].max(initial=0.0))
         penalty = 0.0
         if diverged:
             self._diverged = True
@@ -561,7 +562,7 @@ class TargetTrackEnv(gym.Env):
             e_force = float(masked_norms(self._log["F_e"][k0:k1], self.force_mask).sum())
             r_pos = -self.position_weight * dt * e_pos / self.position_scale
             r_force = -self.force_weight * dt * e_force / self.force_scale
-            if self._log["normal_force"][k0:k1].max(initial=0.0) > self.force_limit:
+            if fn_max > self.force_limit:
                 self._force_exceeded = True
                 penalty = self.safety_penalty
         reward = r_pos + r_force - penalty
@@ -570,7 +571,7 @@ class TargetTrackEnv(gym.Env):
         self._penalty_total += penalty
         terminated = diverged or self._force_exceeded
         truncated = (not terminated) and self._k >= self.n_physics
-        info = self._info(k0=k0, r_pos=r_pos, r_force=r_force)
+        info = self._info(k0=k0, r_pos=r_pos, r_force=r_force, max_normal_force=fn_max)
         info["penalty"] = penalty
         if terminated or truncated:
             info["episode_metrics"] = self.episode_metrics()
@@ -579,7 +580,7 @@ class TargetTrackEnv(gym.Env):
             self.render()
         return self._fill_observation(), float(reward), terminated, truncated, info
 
-    def _info(self, *, k0: int, r_pos: float, r_force: float) -> dict[str, Any]:
+    def _info(self, *, k0: int, r_pos: float, r_force: float, max_normal_force: float = 0.0) -> dict[str, Any]:
         k = max(self._k - 1, 0)
         log = self._log
         contact = log["normal_force"][k0:self._k] > 0.0
@@ -592,7 +593,7 @@ class TargetTrackEnv(gym.Env):
             "reward_position": r_pos, "reward_force": r_force,
             "in_contact": bool(contact.all()) if contact.size else False,
             "contact_fraction": float(contact.mean()) if contact.size else 0.0,
-            "max_normal_force": float(log["normal_force"][k0:self._k].max(initial=0.0)),
+            "max_normal_force": max_normal_force,
             "diverged": self._diverged,
             "force_limit_exceeded": self._force_exceeded,
         }

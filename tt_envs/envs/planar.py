@@ -12,7 +12,7 @@ from gymnasium.utils import EzPickle
 from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
-from tt_envs.envs.base import ACTION_MODES, TargetTrackEnv, check_choice, check_positive
+from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.robots.planar import PlanarArm, planar_fk, planar_gravity, planar_jacobian
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane, RampPlane
@@ -240,7 +240,6 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         check_choice("surface", surface, ["flat", "ramp"])
         check_choice("disturbance", disturbance, ["none", "force"])
         check_choice("trajectory", trajectory, ["sinusoid", "constant_velocity"])
-        check_choice("action_mode", action_mode, ACTION_MODES)
         check_choice("inner_loop", inner_loop, ["compiled", "python"])
         if not (isinstance(hand_angle, (int, float)) and abs(hand_angle) < math.pi / 2):
             raise ValueError(f"hand_angle={hand_angle!r} must be a number in (-pi/2, pi/2) rad")

@@ -12,7 +12,7 @@ from gymnasium.utils import EzPickle
 from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
-from tt_envs.envs.base import ACTION_MODES, TargetTrackEnv, check_choice, check_positive
+from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.envs.compiled import mj_jacSite
 from tt_envs.robots.puma import (
     PumaArm,
@@ -257,7 +257,6 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     ):
         self._accept_keywords(locals(), unknown)
         check_choice("controller", controller, list(SELECTIONS))
-        check_choice("action_mode", action_mode, ACTION_MODES)
         check_choice("inner_loop", inner_loop, ["compiled", "python"])
         desired_force = check_positive("desired_force", desired_force)
         physics_dt = check_positive("physics_dt", physics_dt)

@@ -12,7 +12,7 @@ from gymnasium.utils import EzPickle
 from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingParallel
-from tt_envs.envs.base import ACTION_MODES, TargetTrackEnv, check_choice, check_positive
+from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.robots.stewart import (
     GRAVITY,
     ForwardKinematics,
@@ -284,7 +284,6 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
             raise ValueError(FORCE_REJECTED.format(allowed=list(SELECTIONS)))
         check_choice("controller", controller, list(SELECTIONS))
         check_choice("pose_source", pose_source, ["simulator", "fk"])
-        check_choice("action_mode", action_mode, ACTION_MODES)
         check_choice("inner_loop", inner_loop, ["compiled", "python"])
         if not isinstance(gravity, (bool, np.bool_)):
             raise ValueError(f"gravity={gravity!r} must be True or False")
@@ -491,8 +490,8 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         p, R = self._true_pose()
         return float(np.abs(self._q_meas - self.platform.leg_lengths(p, R)).max())
 
-    def _info(self, *, k0: int, r_pos: float, r_force: float) -> dict[str, Any]:
-        info = super()._info(k0=k0, r_pos=r_pos, r_force=r_force)
+    def _info(self, *, k0: int, r_pos: float, r_force: float, max_normal_force: float = 0.0) -> dict[str, Any]:
+        info = super()._info(k0=k0, r_pos=r_pos, r_force=r_force, max_normal_force=max_normal_force)
         err = self.leg_length_error()
         self._leg_err_max = max(self._leg_err_max, err)
         info["leg_lengths"] = self._q_meas.copy()
