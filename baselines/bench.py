@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -33,14 +34,155 @@ from typing import Any
 import gymnasium as gym
 import mujoco
 import numpy as np
+from numba import njit
 from tqdm import tqdm
 
 import tt_envs
 from baselines.io import atomic_write_bytes, atomic_write_json, atomic_write_text
-from tt_envs.control.laws import HybridControl, TargetTrackingSerial
+from tt_envs.control import kernels
+from tt_envs.control.laws import HybridControl, TargetTrackingParallel, TargetTrackingSerial, _Law
 from tt_envs.envs.base import ACTION_MODES
 
 CONTROLLERS = ("hybrid", "target_tracking")
+
+
+# ------------------------------------------------------------------ control-law cost
+_REPEATS: dict[Callable, Callable] = {}
+
+
+def _repeat(kernel: Callable) -> Callable:
+    """A compiled loop calling ``kernel`` ``n`` times: a law's cost without Python's call overhead."""
+    if kernel not in _REPEATS:
+        @njit
+        def repeat(n, state, J, X_e, V_e, F_e, F_d, g, dt, delta, out) -> None:
+            for _ in range(n):
+                kernel(state, J, X_e, V_e, F_e, F_d, g, dt, delta, out)
+
+        _REPEATS[kernel] = repeat
+    return _REPEATS[kernel]
+
+
+def law_kernel_seconds(law: _Law, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray,
+                       F_d: np.ndarray, g: np.ndarray, dt: float, n_calls: int = 2000, repeats: int = 5) -> float:
+    """Seconds per call of ``law``'s kernel called from compiled code (best of ``repeats``), on a
+    copy of its state: the law's own cost, which the paper's claim is about."""
+    J = np.ascontiguousarray(J, dtype=float)
+    vecs = [np.ascontiguousarray(a, dtype=float) for a in (X_e, V_e, F_e, F_d, g)]
+    n_state = law.state_size(J)
+    state = kernels.LawState(gains=law.gain_vector.copy(), windup=law.windup_limit, axis_w=law.axis_weights.copy(),
+                             integral=np.zeros(n_state), prev=np.zeros(law.n_task),
+                             has_prev=np.zeros(1, dtype=np.bool_), work=kernels.workspace(law.n_task, max(J.shape)))
+    out = np.zeros(law.output_size(J))
+    repeat = _repeat(type(law).kernel)
+    args = (state, J, *vecs, float(dt), law.delta, out)
+    repeat(1, *args)  # compile outside the timing
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        repeat(n_calls, *args)
+        best = min(best, (time.perf_counter() - t0) / n_calls)
+    return best
+
+
+def _serial_cost_laws(env: Any, module: Any, windup_hc: float, windup_tt: float) -> dict[str, Any]:
+    hc = HybridControl(module.SELECTIONS["hybrid"], module.NOMINAL_GAINS["hybrid"], windup_limit=windup_hc)
+    tt = TargetTrackingSerial(module.SELECTIONS["target_tracking"], module.NOMINAL_GAINS["target_tracking"],
+                              windup_limit=windup_tt, axis_weights=module.TT_AXIS_WEIGHTS)
+    return {"hybrid": (hc, env._J), "target_tracking": (tt, env._J)}
+
+
+def _stewart_cost_laws(env: Any) -> dict[str, Any]:
+    """TT (``J^-1`` of Eq. 18, then the law), HC (``J^-1``, the inversion ``J = (J^-1)^-1``, then
+    HC with its own solve) and, with ``pose_source="fk"``, both again with the FK solve in front
+    (warm-started from the pose one physics step earlier, plus the velocity solve)."""
+    from tt_envs.envs import stewart as st
+    from tt_envs.robots.stewart import ForwardKinematics, invert_kernel, rotation_exp, rotation_xyz
+
+    plat = env.platform
+    p, R = env._x[0:3].copy(), rotation_xyz(env._x[3:6])
+    Jinv, J, q, work = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros(6), np.zeros((6, 6))
+    sel = np.array(st.PAPER_SELECTION)
+    tt = TargetTrackingParallel(sel, st.NOMINAL_GAINS["target_tracking"], windup_limit=st.WINDUP_LIMIT)
+    hc = HybridControl(sel, st.NOMINAL_GAINS["hybrid"], windup_limit=st.WINDUP_LIMIT)
+    args = (env._X_e, env._V_e, env._F_e, env.desired_force, env._g, env.dt_physics)
+    tau = np.zeros(6)
+
+    def tt_step():
+        plat.sense(p, R, Jinv, q)
+        return tt.compute_into(tau, Jinv, *args)
+
+    def hc_step():
+        plat.sense(p, R, Jinv, q)
+        invert_kernel(Jinv, work, J)
+        return hc.compute_into(tau, J, *args)
+
+    laws: dict[str, Any] = {"target_tracking": tt_step, "hybrid": hc_step}
+    if env.pose_source != "fk":
+        return laws
+    env._measure_legs()
+    q_meas, qd_meas = env._q_meas.copy(), env._qd_meas.copy()
+    dt = env.dt_physics
+    p_prev = p - dt * env._v[0:3]
+    R_prev = rotation_exp(-dt * env._v[3:6]) @ R
+    fk = ForwardKinematics(plat, tol=env._fk.tol, max_iter=env._fk.max_iter)
+    v = np.zeros(6)
+
+    def fk_pose():
+        fk.reset(p_prev, R_prev)
+        fk.solve(q_meas)
+        fk.velocity(qd_meas, v)
+
+    def tt_fk_step():
+        fk_pose()
+        return tt.compute_into(tau, fk.J_inv, *args)
+
+    def hc_fk_step():
+        fk_pose()
+        invert_kernel(fk.J_inv, work, J)
+        return hc.compute_into(tau, J, *args)
+
+    laws["target_tracking+fk"] = tt_fk_step
+    laws["hybrid+fk"] = hc_fk_step
+    return laws
+
+
+def cost_laws(env: Any) -> dict[str, Any]:
+    """Label -> what one control step of each law the paper compares (HC and TT) costs on ``env``.
+
+    A value is either ``(law, J)``, a law object with its nominal gains and the matrix it takes
+    (timed as its compiled kernel, so Python's call overhead does not hide the difference), or a
+    zero-argument callable that computes one control step from the current buffers, including any
+    matrix work outside the law (an inversion, a forward kinematics), timed from Python.
+    """
+    from tt_envs.envs import planar, puma
+
+    env = env.unwrapped
+    if isinstance(env, planar.PlanarWallEnv):
+        return _serial_cost_laws(env, planar, planar.TORQUE_LIMIT, np.inf)
+    if isinstance(env, puma.PumaWallEnv):
+        return _serial_cost_laws(env, puma, max(puma.TORQUE_LIMITS), 5.0 * float(env.desired_force[0]))
+    return _stewart_cost_laws(env)
+
+
+def controller_cost(env: Any, n_calls: int = 2000, repeats: int = 5) -> dict[str, float]:
+    """Mean wall-clock microseconds per control step of each law alone (best of ``repeats``), on
+    ``env``'s current state, in this process, one after the other (see :func:`cost_laws`)."""
+    base = env.unwrapped
+    out: dict[str, float] = {}
+    for label, item in cost_laws(base).items():
+        if isinstance(item, tuple):
+            law, J = item
+            out[label] = 1e6 * law_kernel_seconds(law, J, base._X_e, base._V_e, base._F_e, base.desired_force,
+                                                  base._g, base.dt_physics, n_calls=n_calls, repeats=repeats)
+            continue
+        best = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(n_calls):
+                item()
+            best = min(best, (time.perf_counter() - t0) / n_calls)
+        out[label] = best * 1e6
+    return out
 
 
 def best_time(fn: Callable[[], Any], repeats: int) -> float:
@@ -50,6 +192,88 @@ def best_time(fn: Callable[[], Any], repeats: int) -> float:
         fn()
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+# ------------------------------------------------------------------ env.step against raw MuJoCo
+#: Gymnasium's own MuJoCo envs, measured the same way for context (their frame_skip is their agent step).
+GYM_REFERENCE_ENVS = ("Reacher-v5", "HalfCheetah-v5")
+
+
+def _cpu_seconds(fn: Callable[[], Any]) -> float:
+    # CPU time of this process: other jobs on a shared machine then barely move the ratios.
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
+
+
+def _raw_loop(m: mujoco.MjModel, qpos: np.ndarray, n: int) -> Callable[[], None]:
+    d = mujoco.MjData(m)
+    d.qpos[:] = qpos
+
+    def loop() -> None:
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+
+    return loop
+
+
+def bench_step_ratio(env_id: str, n_physics: int, rounds: int = 5) -> dict[str, float]:
+    """``env.step`` at the env's default agent step against a bare Python loop of ``mj_step`` on the
+    same model, in alternating rounds (median of ``rounds``), as physics steps per second:
+
+    * ``step_ratio``: env.step's physics rate / raw ``mj_step``'s (1.0 = no cost beyond MuJoCo);
+    * ``inner_ratio`` (ours only): the same with one agent step of ``n_physics`` physics steps, so the
+      per-call cost is amortised: the compiled inner loop alone;
+    * ``overhead_us``: what one ``env.step`` costs beyond its physics steps (ours: beyond the inner
+      loop's per-step time; Gymnasium's: beyond MuJoCo's own C loop of ``frame_skip`` steps).
+    """
+    ours = env_id in tt_envs.ENV_IDS
+    env = gym.make(env_id)
+    base = env.unwrapped
+    zero = np.zeros(env.action_space.shape)
+    env.reset(seed=0)
+    env.step(zero)  # compile and warm up
+    fs = int(base.frame_skip)
+    n_calls = max(1, n_physics // fs)
+    m, q = base.model, base.data.qpos.copy()
+    raw = _raw_loop(m, q, n_physics)
+    d_c = mujoco.MjData(m)
+    d_c.qpos[:] = q
+    if ours:
+        span = n_physics * base.dt_physics
+        inner_env = gym.make(env_id, agent_dt=span, episode_length=span * (rounds + 2)).unwrapped
+        inner_env.reset(seed=0)
+        inner_env.step(zero)
+
+    def steps() -> None:
+        for _ in range(n_calls):
+            *_, terminated, truncated, _ = env.step(zero)
+            if terminated or truncated:
+                env.reset(seed=0)
+
+    r_raw, r_step, r_inner, r_nstep = [], [], [], []
+    for _ in range(rounds):
+        env.reset(seed=0)
+        a = _cpu_seconds(raw) / n_physics
+        r_step.append(_cpu_seconds(steps) / n_calls)
+        if ours:
+            r_inner.append(_cpu_seconds(lambda: inner_env.step(zero)) / n_physics)
+        else:
+            r_nstep.append(_cpu_seconds(lambda: mujoco.mj_step(m, d_c, n_physics)) / n_physics)
+        r_raw.append(0.5 * (a + _cpu_seconds(raw) / n_physics))
+    raw_s, step_s = float(np.median(r_raw)), float(np.median(r_step))
+    out = {"raw_us": 1e6 * raw_s, "step_us": 1e6 * step_s, "frame_skip": fs,
+           "step_ratio": float(np.median([fs * r / s for r, s in zip(r_raw, r_step, strict=True)]))}
+    if ours:
+        inner_s = float(np.median(r_inner))
+        out.update(inner_us=1e6 * inner_s,
+                   inner_ratio=float(np.median([r / i for r, i in zip(r_raw, r_inner, strict=True)])),
+                   overhead_us=1e6 * (step_s - fs * inner_s))
+        inner_env.close()
+    else:
+        out["overhead_us"] = 1e6 * (step_s - fs * float(np.median(r_nstep)))
+    env.close()
+    return out
 
 
 def bench_raw(env_id: str, n_steps: int, repeats: int) -> dict[str, float]:
@@ -117,7 +341,7 @@ def bench_async(env_id: str, n_agent_steps: int) -> float:
 
 def bench_law_scaling(sizes: list[int], calls: int, repeats: int) -> dict[str, list[float]]:
     """Microseconds per call of HC and TT on random well-conditioned n x n chains, two ways: the
-    compiled kernel called from compiled code (``_Law.kernel_seconds``: the arithmetic alone) and the
+    compiled kernel called from compiled code (``law_kernel_seconds``: the arithmetic alone) and the
     law object called from Python (``law(...)``: what a Python controller pays, call overhead included)."""
     rng = np.random.default_rng(0)
     names = ("hybrid", "target_tracking", "hybrid_python_call", "target_tracking_python_call")
@@ -130,7 +354,8 @@ def bench_law_scaling(sizes: list[int], calls: int, repeats: int) -> dict[str, l
         X_e, V_e, F_e, F_d, g = rng.normal(size=(5, n))
         laws = (("hybrid", HybridControl(delta, gains)), ("target_tracking", TargetTrackingSerial(delta, gains)))
         for name, law in laws:
-            out[name].append(1e6 * law.kernel_seconds(J, X_e, V_e, F_e, F_d, g, 1e-3, n_calls=calls, repeats=repeats))
+            out[name].append(1e6 * law_kernel_seconds(law, J, X_e, V_e, F_e, F_d, g, 1e-3, n_calls=calls,
+                                                      repeats=repeats))
 
             def call(law=law, args=(J, X_e, V_e, F_e, F_d, g, 1e-3)) -> None:
                 for _ in range(calls):
@@ -167,7 +392,19 @@ def plot_scaling(path: Path, scaling: dict[str, list[float]]) -> None:
 
 
 def markdown(results: dict[str, Any]) -> str:
-    lines = ["# tt-bench", "", f"mode: {'quick' if results['quick'] else 'full'}; best of "
+    lines = ["# tt-bench", "",
+             "env.step at the default agent step against a bare Python loop of mj_step on the same model "
+             "(physics steps per second, CPU time of this process, alternating rounds, median; zero action, "
+             "nominal TT). Overhead = what one env.step costs beyond its physics steps (ours: beyond the "
+             "compiled inner loop; Gymnasium's: beyond MuJoCo's C loop).", "",
+             "| env | raw mj_step (µs) | frame_skip | inner loop / raw | env.step / raw | overhead per env.step (µs) |",
+             "|---|---|---|---|---|---|"]
+    rows = [(e, r["step_ratio"]) for e, r in results["envs"].items()] + list(results.get("gym_reference", {}).items())
+    for env_id, q in rows:
+        inner = f"{q['inner_ratio']:.3f}" if "inner_ratio" in q else ""
+        lines.append(f"| {env_id} | {q['raw_us']:.2f} | {q['frame_skip']} | {inner} | {q['step_ratio']:.3f} "
+                     f"| {q['overhead_us']:.1f} |")
+    lines += ["", f"mode: {'quick' if results['quick'] else 'full'}; best of "
              f"{results['repeats']} repeats. Ratio = raw mj_step time / our inner-loop time per physics step "
              "(1.0 would be as fast as bare MuJoCo).", "",
              "| env | raw mj_step (µs) | raw nstep (µs) | inner HC (µs) | inner TT (µs) | ratio HC | ratio TT "
@@ -203,6 +440,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("bench"), help="output folder (default: bench/)")
     p.add_argument("--envs", nargs="*", default=None, help=f"env ids (default: all of {list(tt_envs.ENV_IDS)})")
     p.add_argument("--no-async", action="store_true", help="skip the async vector-env measurement")
+    p.add_argument("--no-gym", action="store_true", help="skip Gymnasium's Reacher-v5 / HalfCheetah-v5 reference")
     args = p.parse_args(argv)
     env_ids = args.envs or list(tt_envs.ENV_IDS)
     bad = [e for e in env_ids if e not in tt_envs.ENV_IDS]
@@ -217,6 +455,7 @@ def main(argv: list[str] | None = None) -> int:
                                "numpy": np.__version__, "mujoco": mujoco.__version__}
     for env_id in tqdm(env_ids, desc="tt-bench", unit="env"):
         r: dict[str, Any] = bench_raw(env_id, n_phys, repeats)
+        r["step_ratio"] = bench_step_ratio(env_id, n_phys, rounds=repeats)
         r["inner_us"] = {c: bench_inner(env_id, c, n_phys, repeats) for c in CONTROLLERS}
         r["ratio"] = {c: r["raw_us"] / r["inner_us"][c] for c in CONTROLLERS}
         r["env_step_per_s"] = {c: bench_env_step(env_id, c, n_agent, repeats) for c in CONTROLLERS}
@@ -227,9 +466,11 @@ def main(argv: list[str] | None = None) -> int:
         env = gym.make(env_id).unwrapped
         env.reset(seed=0)
         env.step(np.zeros(env.action_space.shape))
-        r["law_us"] = env.controller_cost(n_calls=200 if args.quick else 2000, repeats=repeats)
+        r["law_us"] = controller_cost(env, n_calls=200 if args.quick else 2000, repeats=repeats)
         env.close()
         results["envs"][env_id] = r
+    results["gym_reference"] = {} if args.no_gym else {
+        env_id: bench_step_ratio(env_id, n_phys, rounds=repeats) for env_id in GYM_REFERENCE_ENVS}
     results["law_scaling"] = bench_law_scaling(sizes, calls=100 if args.quick else 1000, repeats=repeats)
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.out / "bench.json", results)

@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 
 import tt_envs  # noqa: F401  (registers the env ids)
+from baselines.bench import controller_cost
 from baselines.policies import NominalPolicy
 from baselines.suites import Case, Suite
 
@@ -61,7 +62,7 @@ VIDEO_FPS = 25
 def run_case(suite: Suite, case: Case, *, seed: int = 0, overrides: dict[str, Any] | None = None,
              time_laws: bool = True, video: bool = False) -> CaseResult:
     """Roll the nominal controller out on one case; with ``time_laws``, also time HC and TT alone
-    on the episode's final state (see ``TargetTrackEnv.controller_cost``); with ``video``, render
+    on the episode's final state (see ``baselines.bench.controller_cost``); with ``video``, render
     frames at ``VIDEO_FPS`` into ``CaseResult.frames`` (needs a GL context: ``MUJOCO_GL=egl``)."""
     kwargs = {**case.kwargs, **(overrides or {})}
     env = gym.make(suite.env_id, controller=case.controller, render_mode="rgb_array" if video else None, **kwargs)
@@ -97,7 +98,7 @@ def run_case(suite: Suite, case: Case, *, seed: int = 0, overrides: dict[str, An
         meta = {"axis_names": list(base.axis_names), "delta": base.delta.tolist(),
                 "force_axis": force_axis, "trajectory_axis": int(base.trajectory.axis),
                 "desired_force": base.desired_force.tolist()}
-        cost = base.controller_cost() if time_laws and not row["diverged"] else {}
+        cost = controller_cost(base) if time_laws and not row["diverged"] else {}
         fps = 1.0 / (every * base.agent_dt)
         return CaseResult(row=row, log=log, meta=meta, cost_us=cost, frames=frames or [], fps=fps)
     finally:

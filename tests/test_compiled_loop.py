@@ -35,16 +35,17 @@ def _assert_close(a, b, what):
 
 @pytest.mark.parametrize("env_id, controller, kwargs", CASES)
 def test_compiled_loop_equals_python_reference_loop(env_id, controller, kwargs):
-    logs, returns, infos, fk_logs = [], [], [], []
+    logs, returns, infos, fk_logs, observations = [], [], [], [], []
     for inner_loop in ("python", "compiled"):
         env = gym.make(env_id, controller=controller, inner_loop=inner_loop, episode_length=1.5, **kwargs).unwrapped
-        _, info = env.reset(seed=0)
-        step_infos = [info]
+        obs, info = env.reset(seed=0)
+        step_infos, step_obs = [info], [obs]
         rng = np.random.default_rng(3)
         total = 0.0
         while True:
-            _, r, term, trunc, info = env.step(rng.uniform(-0.3, 0.3, size=env.action_space.shape))
+            obs, r, term, trunc, info = env.step(rng.uniform(-0.3, 0.3, size=env.action_space.shape))
             step_infos.append(info)
+            step_obs.append(obs)
             total += r
             if term or trunc:
                 break
@@ -52,6 +53,7 @@ def test_compiled_loop_equals_python_reference_loop(env_id, controller, kwargs):
         logs.append(env.episode_log())
         returns.append(total)
         infos.append(step_infos)
+        observations.append(np.array(step_obs))
         if hasattr(env, "_fk_iters"):   # Stewart: FK iterations and residual of every physics step
             fk_logs.append((env._fk_iters.copy(), env._fk_res.copy()))
     assert logs[0]["t"].size == 1500
@@ -62,6 +64,9 @@ def test_compiled_loop_equals_python_reference_loop(env_id, controller, kwargs):
     assert len(infos[0]) == len(infos[1])
     for i, (a, b) in enumerate(zip(*infos, strict=True)):
         _assert_close(a, b, f"info of step {i}")
+    # The compiled step builds the observation itself: the same float32 vector at every step.
+    assert observations[1].dtype == np.float32 and observations[1].shape == observations[0].shape
+    _assert_close(observations[0], observations[1], "observations")
     if fk_logs:
         (it_py, res_py), (it_c, res_c) = fk_logs
         np.testing.assert_array_equal(it_c, it_py)

@@ -87,7 +87,7 @@ def test_reset_clears_integrator_and_windup_clamps():
     for _ in range(1000):
         law(J, X_e, V_e, F_e, F_d, g, DT)
     # |Ki * integral| never exceeds the limit
-    assert np.all(np.abs(law.ki * law._integral) <= 0.5 + 1e-12)
+    assert np.all(np.abs(law.ki * law.state.integral) <= 0.5 + 1e-12)
     law.reset()
     tau = law(J, X_e, V_e, F_e, F_d, g, DT)
     np.testing.assert_allclose(tau, HybridControl([1, 1], HC_GAINS)(J, X_e, V_e, F_e, F_d, g, DT))

@@ -12,6 +12,7 @@ import yaml
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import tt_envs  # noqa: F401
+from baselines.bench import controller_cost
 from tt_envs.envs.puma import ACTION_GAINS, NOMINAL_GAINS, Q_START, PumaWallEnv
 from tt_envs.robots.puma import PumaArm, matrix_to_rotvec, rotation
 
@@ -187,5 +188,5 @@ def test_pickles_with_its_keywords_and_reports_both_laws_cost():
     assert clone.trajectory.profile.amplitude == 0.05
     clone.reset(seed=0)
     clone.step(np.zeros(5))
-    cost = clone.controller_cost(n_calls=20, repeats=1)
+    cost = controller_cost(clone, n_calls=20, repeats=1)
     assert set(cost) == {"hybrid", "target_tracking"} and all(v > 0 for v in cost.values())

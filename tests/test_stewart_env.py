@@ -15,6 +15,7 @@ import yaml
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import tt_envs  # noqa: F401
+from baselines.bench import controller_cost
 from tt_envs.envs.stewart import ACTION_GAINS, NOMINAL_GAINS, StewartPlaneEnv
 
 CONTROLLERS = ["target_tracking", "hybrid", "position"]
@@ -129,9 +130,9 @@ def test_fk_pose_source_reports_iterations_and_matches_the_simulator_pose():
             break
     m = i_fk["episode_metrics"]
     assert m["fk_iterations_max"] <= 3 and m["fk_residual_max"] <= 1e-12
-    assert set(env_fk.controller_cost(n_calls=20, repeats=1)) == {
+    assert set(controller_cost(env_fk, n_calls=20, repeats=1)) == {
         "target_tracking", "hybrid", "target_tracking+fk", "hybrid+fk"}
-    assert set(env_sim.controller_cost(n_calls=20, repeats=1)) == {"target_tracking", "hybrid"}
+    assert set(controller_cost(env_sim, n_calls=20, repeats=1)) == {"target_tracking", "hybrid"}
 
 
 def test_gravity_with_compensation_behaves_as_without_gravity():

@@ -3,6 +3,12 @@ the compiled inner loop. Plain arrays in, torques written into ``out``; integrat
 and updated in place. Symbols as in :mod:`tt_envs.control.laws`.
 
 Gains arrays: HC and TT-serial ``(kp, ki, kd, c1, c2)``; TT-parallel ``(kp, ki, kd, c_f)``.
+
+**One interface.** Each law's entry point (``hybrid_law``, ``tt_serial_law``, ``tt_parallel_law``) has
+the same signature, ``law(state, J, X_e, V_e, F_e, F_d, g, dt, delta, out)``, where ``state`` is the
+law's :class:`LawState` record (gains, integrator, scratch). The law class names its entry point
+(``_Law.kernel``), the compiled step is built around it (``envs/compiled.py``), ``compute_into``
+calls it, and the benchmark times it: a new law is its kernel here and its class in ``laws.py``.
 Loops are explicit because the vectors are short (3-6): a BLAS call per product would cost more
 than the arithmetic. Scratch memory comes from a ``workspace`` made once per law: a control step
 allocates nothing.
@@ -10,12 +16,19 @@ allocates nothing.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
 from tt_envs.linalg import gauss_solve
 
-HYBRID, TT_SERIAL, TT_PARALLEL = 0, 1, 2
+#: A law's record, built once by the law object (``_Law.state``) and updated in place:
+#: ``gains`` in the law's ``gain_names`` order, ``windup`` the anti-windup bound, ``axis_w`` the
+#: per-axis weights of TT-serial's virtual spring (ones elsewhere), ``integral`` the integrator,
+#: ``prev``/``has_prev`` the last force error (TT-serial's derivative), ``work`` a ``workspace``.
+LawState = namedtuple("LawState", ("gains", "windup", "axis_w", "integral", "prev", "has_prev", "work"))
+
 #: Vector rows at the end of the workspace (see ``workspace``).
 _N_VEC_ROWS = 10
 
@@ -166,15 +179,18 @@ def tt_parallel(J_inv, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral
         out[j] += ki * integral[j]
 
 
-@njit(cache=True)
-def repeat(kind, n_calls, J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev,
-           out, work) -> None:
-    """Call one law's kernel ``n_calls`` times from compiled code: its cost without Python's call overhead."""
-    for _ in range(n_calls):
-        if kind == HYBRID:
-            hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out, work)
-        elif kind == TT_SERIAL:
-            tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev, out,
-                      work)
-        else:
-            tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out, work)
+# The laws' entry points: one signature for every law (see the module docstring).
+@njit(cache=True, inline="always")
+def hybrid_law(s, J, X_e, V_e, F_e, F_d, g, dt, delta, out) -> None:
+    hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, s.gains, s.windup, s.integral, out, s.work)
+
+
+@njit(cache=True, inline="always")
+def tt_serial_law(s, J, X_e, V_e, F_e, F_d, g, dt, delta, out) -> None:
+    tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, s.axis_w, s.gains, s.windup, s.integral, s.prev, s.has_prev,
+              out, s.work)
+
+
+@njit(cache=True, inline="always")
+def tt_parallel_law(s, J, X_e, V_e, F_e, F_d, g, dt, delta, out) -> None:
+    tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, delta, s.gains, s.windup, s.integral, out, s.work)

@@ -26,6 +26,7 @@ units before any Jacobian is applied (joint torque for HC and TT-parallel, task 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -50,12 +51,21 @@ def validate_delta(delta: ArrayLike) -> np.ndarray:
 
 
 class _Law:
-    """Shared gain handling and integrator state."""
+    """Shared gain handling and integrator state.
+
+    A law is its kernel (``kernel``, one signature for all laws: :mod:`tt_envs.control.kernels`)
+    and its record ``state`` (:class:`~tt_envs.control.kernels.LawState`: gains, integrator,
+    scratch), which the compiled step reads and writes in place.
+    """
 
     #: Names of the scalar gains this law uses, in the order the action vector addresses them.
     gain_names: tuple[str, ...] = ()
     #: The controller keyword this law answers to (used in error messages).
     name: str = ""
+    #: The law's compiled entry point ``kernel(state, J, X_e, V_e, F_e, F_d, g, dt, delta, out)``.
+    kernel: Any = None
+    #: Whether the output has J's row count (parallel law: J_inv is legs x task) or column count.
+    _output_rows = False
 
     def __init__(self, delta: ArrayLike, gains: Mapping[str, float], windup_limit: float = np.inf):
         self.delta = validate_delta(delta)
@@ -64,16 +74,31 @@ class _Law:
         if not windup_limit > 0:
             raise ValueError(f"windup_limit must be > 0, got {windup_limit!r}")
         self.windup_limit = float(windup_limit)
-        self.gains: dict[str, float] = {}
+        self.axis_weights = np.ones(self.n_task)  # TT-serial's per-axis spring weights; unused elsewhere
+        # The kernels read the gains from this vector (in gain_names order), updated in place.
+        self.gain_vector = np.full(len(self.gain_names), np.nan)
+        self.state: kernels.LawState | None = None
         self.set_gains(gains)
-        self.reset()
+
+    @property
+    def gains(self) -> dict[str, float]:
+        """The current gains by name (read from ``gain_vector``, which the compiled step may rewrite)."""
+        return dict(zip(self.gain_names, self.gain_vector.tolist(), strict=True))
+
+    def __getattr__(self, name: str) -> float:
+        # law.kp etc.: the gain of that name now.
+        names = type(self).gain_names
+        if name in names:
+            return float(self.__dict__["gain_vector"][names.index(name)])
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def set_gains(self, gains: Mapping[str, float]) -> None:
         """Replace the gains; missing names keep their current value (all are needed at first)."""
         unknown = set(gains) - set(self.gain_names)
         if unknown:
             raise ValueError(f"unknown gain(s) {sorted(unknown)} for {self.name}; allowed: {list(self.gain_names)}")
-        merged = {**self.gains, **{k: float(v) for k, v in gains.items()}}
+        current = {k: v for k, v in zip(self.gain_names, self.gain_vector.tolist(), strict=True) if not np.isnan(v)}
+        merged = {**current, **{k: float(v) for k, v in gains.items()}}
         missing = [k for k in self.gain_names if k not in merged]
         if missing:
             raise ValueError(f"{self.name} needs gains {missing}")
@@ -83,49 +108,40 @@ class _Law:
                     f"gain {k}={v!r} for {self.name} makes no sense: gains must be finite and >= 0"
                     + (" (c_f uses the action sign convention: +c_f moves into the surface)" if k == "c_f" else "")
                 )
-        self.gains = merged
-        for k in self.gain_names:
-            setattr(self, k, merged[k])
-        # The kernels read the gains from this vector (in gain_names order), updated in place.
-        if not hasattr(self, "gain_vector"):
-            self.gain_vector = np.zeros(len(self.gain_names))
         self.gain_vector[:] = [merged[k] for k in self.gain_names]
 
     def reset(self) -> None:
         """Clear the integrator (and any derivative memory) at the start of an episode.
 
-        The state arrays are cleared in place: the compiled loop holds references to them.
+        The state arrays are cleared in place: the compiled step holds references to them.
         """
-        if getattr(self, "_integral", None) is not None:
-            self._integral[:] = 0.0
-        else:
-            self._integral: np.ndarray | None = None
-        if hasattr(self, "_prev"):
-            self._prev[:] = 0.0
-            self._has_prev[0] = False
-        else:
-            self._prev = np.zeros(self.n_task)
-            self._has_prev = np.zeros(1, dtype=np.bool_)
+        if self.state is not None:
+            self.state.integral[:] = 0.0
+            self.state.prev[:] = 0.0
+            self.state.has_prev[0] = False
 
     def state_size(self, J: np.ndarray) -> int:
         """Length of the integrator state for a Jacobian of this shape."""
         return J.shape[1]
 
-    def prepare(self, n_state: int, n_joints: int | None = None) -> None:
-        """Allocate the integrator state and the kernels' workspace (the compiled loop needs both
-        before the first call)."""
-        if self._integral is None or self._integral.size != n_state:
-            self._integral = np.zeros(n_state)
-        size = max(n_state, n_joints or 0, self.n_task)
-        if getattr(self, "_work", None) is None or self._work.shape[1] < size:
-            self._work = kernels.workspace(self.n_task, max(n_state, n_joints or 0))
+    def prepare(self, n_state: int, n_joints: int | None = None) -> kernels.LawState:
+        """Build the law's record (integrator state and the kernels' workspace) for ``n_state``
+        integrator entries and ``n_joints`` joints, once; returns it."""
+        s = self.state
+        if s is None or s.integral.size != n_state or s.work.shape[0] < kernels.workspace(
+                self.n_task, max(n_state, n_joints or 0)).shape[0]:
+            self.state = kernels.LawState(
+                gains=self.gain_vector, windup=self.windup_limit, axis_w=self.axis_weights,
+                integral=np.zeros(n_state), prev=np.zeros(self.n_task), has_prev=np.zeros(1, dtype=np.bool_),
+                work=kernels.workspace(self.n_task, max(n_state, n_joints or 0)))
+        return self.state
 
     def compute_into(self, out: np.ndarray, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray,
                      F_d: np.ndarray, g: np.ndarray, dt: float) -> np.ndarray:
         """One control step written into ``out`` (no allocation beyond the kernel's scratch)."""
-        if self._integral is None or getattr(self, "_work", None) is None:
+        if self.state is None:
             self.prepare(self.state_size(J), max(J.shape))
-        self._kernel(out, J, X_e, V_e, F_e, F_d, g, dt)
+        type(self).kernel(self.state, J, X_e, V_e, F_e, F_d, g, float(dt), self.delta, out)
         return out
 
     def __call__(self, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray,
@@ -135,33 +151,9 @@ class _Law:
         args = [np.ascontiguousarray(a, dtype=float) for a in (X_e, V_e, F_e, F_d, g)]
         return self.compute_into(np.zeros(J.shape[0] if self._output_rows else J.shape[1]), J, *args, float(dt))
 
-    def kernel_seconds(self, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray, F_d: np.ndarray,
-                       g: np.ndarray, dt: float, n_calls: int = 2000, repeats: int = 5) -> float:
-        """Seconds per call of this law's kernel called from compiled code (best of ``repeats``),
-        on copies of the state: the law's own cost, which the paper's claim is about."""
-        import time
-
-        J = np.ascontiguousarray(J, dtype=float)
-        vecs = [np.ascontiguousarray(a, dtype=float) for a in (X_e, V_e, F_e, F_d, g)]
-        n_state = self.state_size(J)
-        out = np.zeros(J.shape[0] if self._output_rows else J.shape[1])
-        axis_w = getattr(self, "axis_weights", np.ones(self.n_task))
-        args = (J, *vecs, float(dt), self.delta, axis_w, self.gain_vector.copy(), self.windup_limit,
-                np.zeros(n_state), np.zeros(self.n_task), np.zeros(1, dtype=np.bool_), out,
-                kernels.workspace(self.n_task, max(J.shape)))
-        kernels.repeat(self.kernel_id, 1, *args)  # compile outside the timing
-        best = float("inf")
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            kernels.repeat(self.kernel_id, n_calls, *args)
-            best = min(best, (time.perf_counter() - t0) / n_calls)
-        return best
-
-    #: Whether the output has J's row count (parallel law: J_inv is legs x task) or column count.
-    _output_rows = False
-
-    def _kernel(self, out, J, X_e, V_e, F_e, F_d, g, dt) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+    def output_size(self, J: np.ndarray) -> int:
+        """Length of the law's output for a matrix of ``J``'s shape."""
+        return J.shape[0] if self._output_rows else J.shape[1]
 
 
 class HybridControl(_Law):
@@ -179,11 +171,7 @@ class HybridControl(_Law):
 
     gain_names = ("kp", "ki", "kd", "c1", "c2")
     name = "hybrid"
-    kernel_id = kernels.HYBRID
-
-    def _kernel(self, out, J, X_e, V_e, F_e, F_d, g, dt) -> None:
-        kernels.hybrid(J, X_e, V_e, F_e, F_d, g, dt, self.delta, self.gain_vector, self.windup_limit,
-                       self._integral, out, self._work)
+    kernel = kernels.hybrid_law
 
 
 class TargetTrackingSerial(_Law):
@@ -203,6 +191,7 @@ class TargetTrackingSerial(_Law):
 
     gain_names = ("kp", "ki", "kd", "c1", "c2")
     name = "target_tracking"
+    kernel = kernels.tt_serial_law
 
     def __init__(self, delta: ArrayLike, gains: Mapping[str, float], windup_limit: float = np.inf,
                  axis_weights: ArrayLike | None = None):
@@ -212,14 +201,8 @@ class TargetTrackingSerial(_Law):
             raise ValueError(f"axis_weights={axis_weights!r} must be {self.n_task} finite values >= 0")
         self.axis_weights = w
 
-    kernel_id = kernels.TT_SERIAL
-
     def state_size(self, J: np.ndarray) -> int:
         return J.shape[0]  # the integral of the task-space force error
-
-    def _kernel(self, out, J, X_e, V_e, F_e, F_d, g, dt) -> None:
-        kernels.tt_serial(J, X_e, V_e, F_e, F_d, g, dt, self.delta, self.axis_weights, self.gain_vector,
-                          self.windup_limit, self._integral, self._prev, self._has_prev, out, self._work)
 
 
 class TargetTrackingParallel(_Law):
@@ -235,9 +218,5 @@ class TargetTrackingParallel(_Law):
 
     gain_names = ("kp", "ki", "kd", "c_f")
     name = "target_tracking_parallel"
-    kernel_id = kernels.TT_PARALLEL
+    kernel = kernels.tt_parallel_law
     _output_rows = True
-
-    def _kernel(self, out, J, X_e, V_e, F_e, F_d, g, dt) -> None:
-        kernels.tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, self.delta, self.gain_vector, self.windup_limit,
-                            self._integral, out, self._work)

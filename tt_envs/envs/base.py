@@ -25,6 +25,7 @@ from gymnasium import spaces
 
 from tt_envs import scenarios
 from tt_envs.control.laws import _Law
+from tt_envs.envs.records import Batch, StepRecord, record
 from tt_envs.metrics import error_summary, masked_norms
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
@@ -95,7 +96,8 @@ class TargetTrackEnv(gym.Env):
         max_joint_speed: float,
         render_mode: str | None,
         camera: Mapping[str, Any] | None = None,
-        compiled: tuple[Any, Any, Any, np.ndarray, tuple] | None = None,
+        compiled: tuple[Any, Any, Any] | None = None,
+        batch: Batch | None = None,
         action_mode: str = "gains",
         residual_scale: float | Sequence[float] | None = None,
         randomize: bool | Mapping[str, Any] = False,
@@ -179,52 +181,89 @@ class TargetTrackEnv(gym.Env):
         self._renderer = None
 
         n, nu, N = self.n_task, self.n_u, self.n_physics
-        # Hot-path buffers.
-        self._x, self._v, self._x_d, self._v_d = (np.zeros(n) for _ in range(4))
-        self._X_e, self._V_e, self._F, self._F_e = (np.zeros(n) for _ in range(4))
-        self._J = np.zeros((n, nu))
-        self._g = np.zeros(nu)
-        self._tau = np.zeros(nu)
+        # Every per-env buffer is a row of a batch buffer (a single env is a batch of one; records.py).
+        self._batch = batch = batch or Batch(1, 0)
+        z = batch.zeros
+        # Task-space state of the current physics step (the hot path's buffers).
+        self._x, self._v, self._x_d, self._v_d = (z(f"st.{k}", n) for k in ("x", "v", "x_d", "v_d"))
+        self._X_e, self._V_e, self._F, self._F_e = (z(f"st.{k}", n) for k in ("X_e", "V_e", "F", "F_e"))
+        self._F_meas, self._F_e_meas = z("st.F_meas", n), z("st.F_e_meas", n)
+        self._J = z("st.J", (n, nu))  # J (serial arms) or, as legs x task, J^-1 (the parallel robot)
+        self._g = z("st.g", nu)
+        self._tau = z("st.tau", nu)
         limited = model.actuator_ctrllimited.astype(bool)
         self._ctrl_lo = np.where(limited, model.actuator_ctrlrange[:, 0], -np.inf)
         self._ctrl_hi = np.where(limited, model.actuator_ctrlrange[:, 1], np.inf)
-        self._tool_pos, self._tool_vel, self._normal = np.zeros(3), np.zeros(3), np.zeros(3)
-        self._v_t, self._f_world, self._f_on_tool, self._f_dist = (np.zeros(3) for _ in range(4))
+        self._tool_pos, self._tool_vel, self._normal = z("st.tool_pos", 3), z("st.tool_vel", 3), z("st.normal", 3)
+        self._v_t, self._f_world, self._f_on_tool, self._f_dist = (
+            z(f"st.{k}", 3) for k in ("v_t", "f_world", "f_on_tool", "f_dist"))
         self._zero3 = np.zeros(3)
+        self._depth = 0.0
         # Per-physics-step episode log (also the data behind metrics and plots).
         self._log = {
-            "t": np.zeros(N), "x": np.zeros((N, n)), "x_des": np.zeros((N, n)), "f": np.zeros((N, n)),
-            "f_des": np.zeros((N, n)), "X_e": np.zeros((N, n)), "F_e": np.zeros((N, n)),
-            "tau": np.zeros((N, nu)), "normal_force": np.zeros(N), "depth": np.zeros(N),
+            "t": z("log.t", N), "x": z("log.x", (N, n)), "x_des": z("log.x_des", (N, n)), "f": z("log.f", (N, n)),
+            "f_des": z("log.f_des", (N, n)), "X_e": z("log.X_e", (N, n)), "F_e": z("log.F_e", (N, n)),
+            "tau": z("log.tau", (N, nu)), "normal_force": z("log.normal_force", N), "depth": z("log.depth", N),
         }
-        self._k = self.n_physics  # step() refuses to run until reset()
-        self._diverged = False
-        self._force_exceeded = False
-        self._gain_log10 = np.zeros(len(self.action_gains))
         # Force-sensor model (scenario): the controller sees F + mask (bias + noise[k]).
-        self._noise = np.zeros((N, n))
-        self._bias = np.zeros(n)
-        self._F_meas, self._F_e_meas = np.zeros(n), np.zeros(n)
+        self._noise = z("sensor.noise", (N, n))
+        self._bias = z("sensor.bias", n)
         # What the action adds to (residual) or replaces (torque) the law's output.
         self._law_on = action_mode != "torque"
-        self._tau_offset = np.zeros(nu)
+        self._tau_offset = z("act.tau_offset", nu)
         self._tau_script = np.zeros(nu)
-        self._reward_pos_total = self._reward_force_total = self._penalty_total = 0.0
-
+        self._gain_log10 = z("act.log10", len(self.action_gains))
         k_act = len(self.action_gains) if action_mode == "gains" else nu
-        self._last_action = np.zeros(k_act)
+        self._last_action = z("act.a", k_act)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(k_act,), dtype=np.float32)
         self._obs_layout = self._observation_layout()
         n_obs = sum(size for _, size, _ in self._obs_layout)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
         self._obs = np.zeros(n_obs)
+        # What one agent step returns, and the episode's counters (both loops write these).
+        self._out = record(
+            "StepOutput", obs=z("out.obs", n_obs, np.float32), k=z("out.k", 1, np.int64), t=z("out.t", 1),
+            reward=z("out.reward", 1), reward_position=z("out.reward_position", 1),
+            reward_force=z("out.reward_force", 1), penalty=z("out.penalty", 1),
+            max_normal_force=z("out.max_normal_force", 1), contact_fraction=z("out.contact_fraction", 1),
+            in_contact=z("out.in_contact", 1, np.bool_), diverged=z("out.diverged", 1, np.bool_),
+            force_exceeded=z("out.force_exceeded", 1, np.bool_), ended=z("out.ended", 1, np.bool_),
+            total_position=z("out.total_position", 1), total_force=z("out.total_force", 1),
+            total_penalty=z("out.total_penalty", 1),
+            x=z("out.x", n), x_des=z("out.x_des", n), f=z("out.f", n), f_des=z("out.f_des", n))
+        self._out.k[0] = self.n_physics  # step() refuses to run until reset()
+        self._out.ended[0] = True
+        self._command = z("task.command", 3)   # desired force, trajectory amplitude, period (observation)
 
-        # The compiled inner loop (envs/compiled.py), when the robot provides njit hooks
-        # (sense, pose_error, task_wrench, sense_params, extra); otherwise the Python loop runs.
+        # The compiled step (envs/compiled.py), when the robot provides njit hooks
+        # (sense, pose_error, task_wrench) and its record (_robot_record); otherwise the Python loop runs.
         self.law.prepare(self.law.state_size(self._J), max(self._J.shape))
         self._compiled_hooks = compiled
-        self._inner_loop = None
-        self._inner_args: tuple | None = None
+        self._step_fns = None
+        self._rec: StepRecord | None = None
+
+    # The episode's counters live in the step-output record, which both loops write.
+    @property
+    def _k(self) -> int:
+        """Physics steps done in this episode (``n_physics`` before the first reset)."""
+        return int(self._out.k[0])
+
+    @_k.setter
+    def _k(self, value: int) -> None:
+        self._out.k[0] = value
+
+    @property
+    def _diverged(self) -> bool:
+        return bool(self._out.diverged[0])
+
+    @property
+    def _force_exceeded(self) -> bool:
+        return bool(self._out.force_exceeded[0])
+
+    @property
+    def dt(self) -> float:
+        """The agent step (s): ``frame_skip`` physics steps, as Gymnasium's ``MujocoEnv.dt``."""
+        return self.agent_dt
 
     # ------------------------------------------------------------- keywords
     @classmethod
@@ -362,43 +401,55 @@ class TargetTrackEnv(gym.Env):
         self._k = k + 1
         mujoco.mj_step2(m, d)
 
+    def _robot_record(self) -> tuple:
+        """The robot's own record for its compiled hooks (``envs/compiled.py``); robots with hooks
+        override this."""
+        raise NotImplementedError
+
     def _build_compiled(self) -> None:
-        from tt_envs.control.laws import TargetTrackingSerial
-        from tt_envs.envs.compiled import make_inner_loop
+        """Bundle the owners' records into one StepRecord and compile (or fetch) the step."""
+        from tt_envs.envs.compiled import ACTION_MODE_IDS, make_step
 
-        sense, pose_error, task_wrench, sense_params, extra = self._compiled_hooks
-        self._inner_loop = make_inner_loop(sense, pose_error, task_wrench)
-        m, d, law, log = self.model, self.data, self.law, self._log
-        traj, surf = self.trajectory, self.surface
-        dist = self.disturbance
+        sense, pose_error, task_wrench = self._compiled_hooks
+        law = self.law
+        self._step_fns = make_step(sense, pose_error, task_wrench, type(law).kernel)
+        m, d = self.model, self.data
+        traj, surf, dist = self.trajectory, self.surface, self.disturbance
         s_kind, s_params = surf.kernel_spec()
-        axis_w = law.axis_weights if isinstance(law, TargetTrackingSerial) else np.ones(self.n_task)
-        self._inner_args = (
-            self.dt_physics, m._address, d._address, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xipos,
-            np.asarray(sense_params, dtype=float), extra,
-            self._x, self._v, self._J, self._g, self._tool_pos, self._tool_vel,
-            traj.kernel_kind, traj.params, traj.base, traj.axis, self._x_d, self._v_d,
-            self.delta, self.force_mask, self._X_e, self._V_e, self._F, self._F_e, self.desired_force,
-            self._noise, self._bias, self._F_meas, self._F_e_meas,
-            s_kind, s_params, self._normal, self._v_t, self._f_world, self._f_on_tool, self.contact.params,
-            True, dist.params, self.disturbance_body,
-            self._f_dist, self._zero3, self.tool_body,
-            law.kernel_id, law.gain_vector, law.windup_limit, axis_w, law._integral, law._prev, law._has_prev,
-            self._law_on, self._tau_offset, self._tau, law._work, self._ctrl_lo, self._ctrl_hi,
-            log["t"], log["x"], log["x_des"], log["f"], log["f_des"], log["X_e"], log["F_e"], log["tau"],
-            log["normal_force"], log["depth"],
-        )
-
-    def _run_physics(self, k1: int) -> None:
-        """Advance the simulation to physics step ``k1`` (compiled loop if available)."""
-        if self._compiled_hooks is None:
-            while self._k < k1:
-                self._physics_step()
-            return
-        if self._inner_loop is None:
-            self._build_compiled()
-        self._inner_loop(self._k, k1, self.data.time, *self._inner_args)
-        self._k = k1
+        mode = ACTION_MODE_IDS[self.action_mode]
+        gains_mode = self.action_mode == "gains"
+        mj = record("MjState", m=m._address, d=d._address, qpos=d.qpos, qvel=d.qvel, ctrl=d.ctrl,
+                    qfrc_applied=d.qfrc_applied, xipos=d.xipos, warnings=d.warning.number,
+                    ctrl_lo=self._ctrl_lo, ctrl_hi=self._ctrl_hi, tool_body=int(self.tool_body),
+                    dist_body=int(self.disturbance_body))
+        task = record("TaskState", traj_kind=int(traj.kernel_kind), traj_params=traj.params, traj_base=traj.base,
+                      traj_axis=int(traj.axis), delta=self.delta, force_mask=self.force_mask, F_d=self.desired_force,
+                      surf_kind=int(s_kind), surf_params=s_params, contact_params=self.contact.params,
+                      dist_params=dist.params, command=self._command)
+        act = record("ActionState", mode=mode, law_on=bool(self._law_on), a=self._last_action,
+                     log10=self._gain_log10,
+                     gain_index=np.array([law.gain_names.index(g) for g in self.action_gains], dtype=np.int64),
+                     nominal=np.array([self.nominal_gains[g] for g in law.gain_names]),
+                     decades=float(self.gain_decades),
+                     scale=(np.zeros(self.n_u) if gains_mode else
+                            self.residual_scale if self.action_mode == "residual" else self.torque_limit),
+                     tau_offset=self._tau_offset)
+        st = record("TaskStep", x=self._x, v=self._v, J=self._J, g=self._g, tool_pos=self._tool_pos,
+                    tool_vel=self._tool_vel, x_d=self._x_d, v_d=self._v_d, X_e=self._X_e, V_e=self._V_e, F=self._F,
+                    F_e=self._F_e, F_meas=self._F_meas, F_e_meas=self._F_e_meas, normal=self._normal, v_t=self._v_t,
+                    f_world=self._f_world, f_on_tool=self._f_on_tool, f_dist=self._f_dist, zero3=self._zero3,
+                    tau=self._tau)
+        cfg = record("StepConfig", dt=self.dt_physics, n_physics=self.n_physics, frame_skip=self.frame_skip,
+                     episode_length=self.episode_length, position_weight=self.position_weight,
+                     force_weight=self.force_weight, position_scale=self.position_scale,
+                     force_scale=self.force_scale, divergence_penalty=self.divergence_penalty,
+                     force_limit=self.force_limit, safety_penalty=self.safety_penalty,
+                     max_joint_speed=self.max_joint_speed)
+        self._rec = StepRecord(mj, self._robot_record(), task, law.state, act,
+                               record("SensorState", noise=self._noise, bias=self._bias), st,
+                               record("EpisodeLog", **self._log), cfg, self._out)
+        self._action_shape = self.action_space.shape
+        self._agent_step = self._step_fns.agent_step
 
     def _check_diverged(self) -> bool:
         d = self.data
@@ -443,6 +494,7 @@ class TargetTrackEnv(gym.Env):
         sp[0:3] = self._surface_point0 + sc["surface_offset"] * n
         sp[6] = float(n @ sp[0:3])
         self.surface.point, self.surface.offset = sp[0:3].copy(), float(sp[6])
+        self._command[:] = (sc["desired_force"], sc["trajectory_amplitude"], sc["trajectory_period"])
         self.scenario = dict(sc)
         if hasattr(self, "_path_cache"):
             del self._path_cache
@@ -519,9 +571,11 @@ class TargetTrackEnv(gym.Env):
         self._gain_log10[:] = 0.0
         self._last_action[:] = 0.0
         self._tau_offset[:] = 0.0
-        self._k = 0
-        self._diverged = self._force_exceeded = False
-        self._reward_pos_total = self._reward_force_total = self._penalty_total = 0.0
+        o = self._out
+        o.k[0] = 0
+        o.t[0] = d.time
+        o.diverged[0] = o.force_exceeded[0] = False
+        o.total_position[0] = o.total_force[0] = o.total_penalty[0] = 0.0
         self._refresh_task_state()
         self._F[:] = 0.0
         np.subtract(self.desired_force, self._F, out=self._F_e)
@@ -536,24 +590,87 @@ class TargetTrackEnv(gym.Env):
         self._log["f_des"][0] = self.force_mask * self.desired_force
         if self.render_mode == "human":
             self.render()
-        info = self._info(k0=0, r_pos=0.0, r_force=0.0)
+        o.ended[0] = False
+        info = self._info(in_contact=False, contact_fraction=0.0)
+        info.update(reward_position=0.0, reward_force=0.0, max_normal_force=0.0, diverged=False,
+                    force_limit_exceeded=False)
+        info.update(self._step_info(0))
         info["scenario"] = dict(self.scenario)
-        return self._fill_observation(), info
+        if self._compiled_hooks is None:
+            return self._fill_observation(), info
+        if self._rec is None:
+            self._build_compiled()
+        self._step_fns.observe(self._rec)
+        return self._out.obs.copy(), info
 
     def step(self, action):
+        rec = self._rec
+        if rec is None:  # the Python reference loop (or step() before the first reset)
+            obs, reward, info = self._python_step(action)
+            return self._end_step(obs, reward, info)
+        o = self._out
+        # The compiled step checks finiteness and clips; numpy only makes a float64 array of it.
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            a = None
+        if a is None or a.shape != self._action_shape:
+            self._validate_action(action)  # raises, naming the expected shape
+        if o.ended[0]:
+            raise RuntimeError("step() needs reset() first: the episode has not started or has ended")
+        k0 = o.k.item()
+        if not self._agent_step(rec, a):
+            raise ValueError(f"action contains non-finite values: {a!r}")
+        info = {
+            "time": self.data.time,
+            "x": o.x.copy(), "x_des": o.x_des.copy(), "f": o.f.copy(), "f_des": o.f_des.copy(),
+            "selection": self.delta.copy(), "gains": self.law.gains,
+            "reward_position": o.reward_position.item(), "reward_force": o.reward_force.item(),
+            "in_contact": o.in_contact.item(), "contact_fraction": o.contact_fraction.item(),
+            "max_normal_force": o.max_normal_force.item(),
+            "diverged": o.diverged.item(), "force_limit_exceeded": o.force_exceeded.item(),
+            "penalty": o.penalty.item(),
+        }
+        if self._extra_info:
+            info.update(self._step_info(k0))
+        return self._end_step(o.obs.copy(), o.reward.item(), info)
+
+    def _end_step(self, obs: np.ndarray, reward: float, info: dict[str, Any]):
+        o = self._out
+        terminated = o.diverged.item() or o.force_exceeded.item()
+        truncated = (not terminated) and o.k.item() >= self.n_physics
+        if terminated or truncated:
+            info["episode_metrics"] = self.episode_metrics()
+            info["scenario"] = dict(self.scenario)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
+    #: Whether the robot adds entries to every step's ``info`` (:meth:`_step_info`).
+    _extra_info = False
+
+    def _step_info(self, k0: int) -> dict[str, Any]:
+        """Robot-specific ``info`` entries of the agent step that began at physics step ``k0``."""
+        return {}
+
+    def _python_step(self, action: Any) -> tuple[np.ndarray, float, dict[str, Any]]:
+        """The reference agent step in Python (``inner_loop="python"``): the tests' oracle for the
+        compiled step."""
         a = self._validate_action(action)
+        o = self._out
         if self._k >= self.n_physics or self._diverged or self._force_exceeded:
             raise RuntimeError("step() needs reset() first: the episode has not started or has ended")
         self._apply_action(a)
         k0 = self._k
         k1 = min(k0 + self.frame_skip, self.n_physics)
         with np.errstate(all="ignore"):
-            self._run_physics(k1)
+            while self._k < k1:
+                self._physics_step()
         diverged = self._check_diverged()
         fn_max = float(self._log["normal_force"][k0:k1].max(initial=0.0))
         penalty = 0.0
         if diverged:
-            self._diverged = True
+            o.diverged[0] = True
             r_pos, r_force = 0.0, 0.0
             penalty = self.divergence_penalty
         else:
@@ -563,39 +680,32 @@ class TargetTrackEnv(gym.Env):
             r_pos = -self.position_weight * dt * e_pos / self.position_scale
             r_force = -self.force_weight * dt * e_force / self.force_scale
             if fn_max > self.force_limit:
-                self._force_exceeded = True
+                o.force_exceeded[0] = True
                 penalty = self.safety_penalty
         reward = r_pos + r_force - penalty
-        self._reward_pos_total += r_pos
-        self._reward_force_total += r_force
-        self._penalty_total += penalty
-        terminated = diverged or self._force_exceeded
-        truncated = (not terminated) and self._k >= self.n_physics
-        info = self._info(k0=k0, r_pos=r_pos, r_force=r_force, max_normal_force=fn_max)
-        info["penalty"] = penalty
-        if terminated or truncated:
-            info["episode_metrics"] = self.episode_metrics()
-            info["scenario"] = dict(self.scenario)
-        if self.render_mode == "human":
-            self.render()
-        return self._fill_observation(), float(reward), terminated, truncated, info
+        o.total_position[0] += r_pos
+        o.total_force[0] += r_force
+        o.total_penalty[0] += penalty
+        o.ended[0] = o.diverged[0] or o.force_exceeded[0] or self._k >= self.n_physics
+        contact = self._log["normal_force"][k0:self._k] > 0.0
+        info = self._info(in_contact=bool(contact.all()) if contact.size else False,
+                          contact_fraction=float(contact.mean()) if contact.size else 0.0)
+        info.update(reward_position=r_pos, reward_force=r_force, max_normal_force=fn_max,
+                    diverged=self._diverged, force_limit_exceeded=self._force_exceeded, penalty=penalty)
+        info.update(self._step_info(k0))
+        return self._fill_observation(), float(reward), info
 
-    def _info(self, *, k0: int, r_pos: float, r_force: float, max_normal_force: float = 0.0) -> dict[str, Any]:
+    def _info(self, *, in_contact: bool, contact_fraction: float) -> dict[str, Any]:
+        """The state part of ``info`` (the Python loop's; the compiled step builds the same keys)."""
         k = max(self._k - 1, 0)
         log = self._log
-        contact = log["normal_force"][k0:self._k] > 0.0
         return {
-            "time": float(self.data.time),
+            "time": self.data.time,
             "x": log["x"][k].copy(), "x_des": log["x_des"][k].copy(),
             "f": log["f"][k].copy(), "f_des": log["f_des"][k].copy(),
             "selection": self.delta.copy(),
-            "gains": dict(self.law.gains),
-            "reward_position": r_pos, "reward_force": r_force,
-            "in_contact": bool(contact.all()) if contact.size else False,
-            "contact_fraction": float(contact.mean()) if contact.size else 0.0,
-            "max_normal_force": max_normal_force,
-            "diverged": self._diverged,
-            "force_limit_exceeded": self._force_exceeded,
+            "gains": self.law.gains,
+            "in_contact": in_contact, "contact_fraction": contact_fraction,
         }
 
     # --------------------------------------------------------- episode data
@@ -615,41 +725,10 @@ class TargetTrackEnv(gym.Env):
         out["diverged"] = float(self._diverged)
         out["force_limit_exceeded"] = float(self._force_exceeded)
         # The reward's terms over the whole episode (not windowed): cost == -return exactly.
-        out["combined_error"] = -(self._reward_pos_total + self._reward_force_total)
-        out["penalty"] = self._penalty_total
+        o = self._out
+        out["combined_error"] = -(float(o.total_position[0]) + float(o.total_force[0]))
+        out["penalty"] = float(o.total_penalty[0])
         out["cost"] = out["combined_error"] + out["penalty"]
-        return out
-
-    # ------------------------------------------------------ controller cost
-    def _cost_laws(self) -> dict[str, Any]:
-        """Label -> what one control step of each law the paper compares (HC and TT) costs.
-
-        A value is either ``(law, J)``, a law object with its nominal gains and the matrix it takes
-        (timed as its compiled kernel, so Python's call overhead does not hide the difference), or a
-        zero-argument callable that computes one control step from the current buffers, including any
-        matrix work outside the law (an inversion, a forward kinematics), timed from Python.
-        """
-        return {}
-
-    def controller_cost(self, n_calls: int = 2000, repeats: int = 5) -> dict[str, float]:
-        """Mean wall-clock microseconds per control step of each law alone (best of ``repeats``),
-        on the current state, in this process, one after the other (see :meth:`_cost_laws`)."""
-        import time
-
-        out: dict[str, float] = {}
-        for label, item in self._cost_laws().items():
-            if isinstance(item, tuple):
-                law, J = item
-                out[label] = 1e6 * law.kernel_seconds(J, self._X_e, self._V_e, self._F_e, self.desired_force,
-                                                      self._g, self.dt_physics, n_calls=n_calls, repeats=repeats)
-                continue
-            best = math.inf
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                for _ in range(n_calls):
-                    item()
-                best = min(best, (time.perf_counter() - t0) / n_calls)
-            out[label] = best * 1e6
         return out
 
     # -------------------------------------------------------------- render

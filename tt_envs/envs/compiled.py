@@ -1,35 +1,40 @@
-"""The inner loop compiled with numba: controller + penalty contact + ``mj_step1/2`` at native speed.
+"""The compiled agent step: action, N physics steps (controller + penalty contact + ``mj_step1/2``),
+reward terms, divergence and force-limit checks and the observation, in one numba call.
 
-The loop calls MuJoCo's C API (``mj_step1``, ``mj_step2``, ``mj_applyFT``) through ctypes on the
-same ``mjModel``/``mjData`` the Python bindings hold (their ``_address``), and the same numba kernels
-as the Python loop for every law, surface and trajectory. It is the Python loop of
-:meth:`TargetTrackEnv._physics_step` statement for statement; the tests run both and compare.
+The physics steps call MuJoCo's C API (``mj_step1``, ``mj_step2``, ``mj_applyFT``) through ctypes on
+the same ``mjModel``/``mjData`` the Python bindings hold (their ``_address``), and the same numba
+kernels as the Python reference loop for every law, surface and trajectory
+(:meth:`TargetTrackEnv._physics_step`); the tests run both and compare.
 
-A robot opts in by providing three njit functions (see ``envs/planar.py``)::
+Everything the step touches arrives in one :class:`~tt_envs.envs.records.StepRecord` of named
+records (see ``records.py`` for who owns which). A robot supplies three njit hooks that read its own
+record ``robot`` by field name::
 
-    sense(params, extra, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel)   # fill the task state
-    pose_error(x_d, x, out, extra)                                           # X^d - X^a
-    task_wrench(f_world, out)                                                # world force -> task wrench
+    sense(robot, mj, st, k)            # fill st.x, st.v, st.J, st.g, st.tool_pos, st.tool_vel
+    pose_error(robot, x_d, x, out)     # X^d - X^a (angles wrapped, rotation vectors)
+    task_wrench(robot, f_world, out)   # world force at the tool point -> task wrench
 
-``params`` is a flat float array and ``extra`` a tuple of arrays (views onto MuJoCo's data, scratch
-buffers) that the robot chooses; ``m`` and ``d`` are the ``mjModel*``/``mjData*`` addresses, for
-calls into MuJoCo such as ``mj_jacSite``.
-
-``make_inner_loop`` compiles one loop per robot (once per process, on first use).
+and the law its kernel (``_Law.kernel``, one signature for all laws). ``make_step`` compiles one step
+per (robot hooks, law kernel), once per process, on first use.
 """
 
 from __future__ import annotations
 
 import ctypes
 import glob
+import math
 import os
 from collections.abc import Callable
+from typing import NamedTuple
 
 import mujoco
 from numba import njit
 
-from tt_envs.control.kernels import HYBRID, TT_PARALLEL, TT_SERIAL, hybrid, tt_parallel, tt_serial
-from tt_envs.tasks.kernels import axis_trajectory, contact_force, sinusoidal_force, surface_query
+from tt_envs.tasks.kernels import axis_trajectory, contact_force, phase_angle, sinusoidal_force, surface_query
+
+#: ``act.mode`` of each ``action_mode`` keyword value.
+ACTION_MODE_IDS = {"gains": 0, "residual": 1, "torque": 2}
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
 
 def _libmujoco() -> ctypes.CDLL:
@@ -55,86 +60,245 @@ mj_jacSite = _lib.mj_jacSite  # (m, d, jacp, jacr, site): for robots whose J com
 mj_jacSite.argtypes = [ctypes.c_int64] * 4 + [ctypes.c_int]
 mj_jacSite.restype = None
 
+
+class CompiledStep(NamedTuple):
+    """The compiled entry points of one (robot, law) pair."""
+
+    #: ``agent_step(rec, action) -> ok``: check and apply the action, run one agent step, write ``rec.out``.
+    agent_step: Callable
+    #: ``observe(rec)``: write the observation of the current state into ``rec.out.obs``.
+    observe: Callable
+
+
+_CACHE: dict[tuple[Callable, ...], CompiledStep] = {}
+
+# The functions below take records, whose named-tuple classes are made at run time (records.record),
+# so numba cannot cache them on disk; they compile once per process.
+
+
+@njit
+def observe(rec) -> None:
+    """The observation vector (layout: ``TargetTrackEnv._observation_layout``) into ``rec.out.obs``,
+    float32; non-finite entries (a diverged state) become 0 or +-1e6."""
+    mj, st, task, act, out, log = rec.mj, rec.state, rec.task, rec.act, rec.out, rec.log
+    obs = out.obs
+    n = task.delta.size
+    k = max(out.k[0] - 1, 0)
+    t = out.t[0]
+    i = 0
+    for j in range(n):
+        obs[i + j] = st.X_e[j]
+        obs[i + n + j] = st.V_e[j]
+        obs[i + 2 * n + j] = st.F_e_meas[j]
+        obs[i + 3 * n + j] = log.x[k, j]
+        obs[i + 4 * n + j] = log.x_des[k, j]
+        obs[i + 5 * n + j] = st.F_meas[j]
+        obs[i + 6 * n + j] = task.F_d[j] * task.force_mask[j] + task.delta[j] * st.F_meas[j]
+    i += 7 * n
+    for j in range(mj.qpos.size):
+        obs[i] = mj.qpos[j]
+        i += 1
+    for j in range(mj.qvel.size):
+        obs[i] = mj.qvel[j]
+        i += 1
+    ph = phase_angle(task.traj_kind, task.traj_params, t)
+    obs[i] = math.sin(ph)
+    obs[i + 1] = math.cos(ph)
+    obs[i + 2] = t / rec.cfg.episode_length
+    for j in range(3):
+        obs[i + 3 + j] = task.command[j]
+    i += 6
+    src = act.log10 if act.mode == 0 else act.a
+    for j in range(src.size):
+        obs[i + j] = src[j]
+    for j in range(obs.size):
+        v = obs[j]
+        if not math.isfinite(v):
+            obs[j] = 0.0 if math.isnan(v) else (1e6 if v > 0 else -1e6)
+
+
+@njit
+def apply_action(act, law) -> None:
+    """What ``act.a`` (already checked and clipped) drives: gains ``K0 10^(a decades)``, a residual
+    torque ``a scale`` on top of the law, or the motor torque ``a scale`` alone."""
+    a = act.a
+    if act.mode == 0:
+        for i in range(a.size):
+            act.log10[i] = a[i] * act.decades
+            j = act.gain_index[i]
+            law.gains[j] = act.nominal[j] * 10.0 ** act.log10[i]
+    else:
+        for i in range(a.size):
+            act.tau_offset[i] = a[i] * act.scale[i]
+
+
+@njit
+def finish_step(rec, k0: int, k1: int) -> None:
+    """Reward terms, peak normal force, contact fraction, divergence and force-limit checks over the
+    physics steps ``[k0, k1)`` just run, into ``rec.out`` (same rules as the Python step)."""
+    mj, cfg, out, log, task = rec.mj, rec.cfg, rec.out, rec.log, rec.task
+    n = task.delta.size
+    fn_max = 0.0
+    n_contact = 0
+    for k in range(k0, k1):
+        fn = log.normal_force[k]
+        if fn > fn_max:
+            fn_max = fn
+        if fn > 0.0:
+            n_contact += 1
+    diverged = mj.warnings[_BADQACC] > 0
+    vmax = 0.0
+    for j in range(mj.qpos.size):
+        if not math.isfinite(mj.qpos[j]):
+            diverged = True
+    for j in range(mj.qvel.size):
+        v = mj.qvel[j]
+        if not math.isfinite(v):
+            diverged = True
+        elif abs(v) > vmax:
+            vmax = abs(v)
+    if vmax > cfg.max_joint_speed:
+        diverged = True
+    r_pos = 0.0
+    r_force = 0.0
+    penalty = 0.0
+    if diverged:
+        out.diverged[0] = True
+        penalty = cfg.divergence_penalty
+    else:
+        e_pos = 0.0
+        e_force = 0.0
+        for k in range(k0, k1):
+            sp = 0.0
+            sf = 0.0
+            for i in range(n):
+                xe = log.X_e[k, i] * task.delta[i]
+                fe = log.F_e[k, i] * task.force_mask[i]
+                sp += xe * xe
+                sf += fe * fe
+            e_pos += math.sqrt(sp)
+            e_force += math.sqrt(sf)
+        r_pos = -cfg.position_weight * cfg.dt * e_pos / cfg.position_scale
+        r_force = -cfg.force_weight * cfg.dt * e_force / cfg.force_scale
+        if fn_max > cfg.force_limit:
+            out.force_exceeded[0] = True
+            penalty = cfg.safety_penalty
+    out.reward[0] = r_pos + r_force - penalty
+    out.reward_position[0] = r_pos
+    out.reward_force[0] = r_force
+    out.penalty[0] = penalty
+    out.total_position[0] += r_pos
+    out.total_force[0] += r_force
+    out.total_penalty[0] += penalty
+    out.max_normal_force[0] = fn_max
+    m = k1 - k0
+    out.contact_fraction[0] = n_contact / m if m > 0 else 0.0
+    out.in_contact[0] = m > 0 and n_contact == m
+    out.ended[0] = out.diverged[0] or out.force_exceeded[0] or k1 >= cfg.n_physics
+    kl = max(k1 - 1, 0)
+    for i in range(n):
+        out.x[i] = log.x[kl, i]
+        out.x_des[i] = log.x_des[kl, i]
+        out.f[i] = log.f[kl, i]
+        out.f_des[i] = log.f_des[kl, i]
+
+
 _CACHE: dict[tuple[Callable, Callable, Callable], Callable] = {}
 
 
-def make_inner_loop(sense: Callable, pose_error: Callable, task_wrench: Callable) -> Callable:
-    """The compiled loop for one robot's ``sense``/``pose_error``/``task_wrench`` (memoised)."""
-    key = (sense, pose_error, task_wrench)
+def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_kernel: Callable) -> CompiledStep:
+    """The compiled step for one robot's hooks and one law's kernel (memoised)."""
+    key = (sense, pose_error, task_wrench, law_kernel)
     if key in _CACHE:
         return _CACHE[key]
 
     @njit
-    def inner_loop(k0, k1, t, dt, m, d, qpos, qvel, ctrl, qfrc_applied, xipos,
-                   sense_params, extra, x, v, J, g, tool_pos, tool_vel,
-                   traj_kind, traj_params, traj_base, traj_axis, x_d, v_d,
-                   delta, force_mask, X_e, V_e, F, F_e, F_d, noise, bias, F_meas, F_e_meas,
-                   surf_kind, surf_params, normal, v_t, f_world, f_on_tool, contact_params,
-                   dist_on, dist_params, dist_body, f_dist, zero3, tool_body,
-                   law_kind, gains, windup, axis_w, integral, prev, has_prev, law_on, tau_offset, tau, work,
-                   ctrl_lo, ctrl_hi,
-                   log_t, log_x, log_xd, log_f, log_fd, log_Xe, log_Fe, log_tau, log_fn, log_depth):
-        n = delta.size
-        nu = tau.size
+    def physics(rec, k0: int, k1: int) -> None:
+        mj, rob, task, law, act, sens, st, log, cfg = (rec.mj, rec.robot, rec.task, rec.law, rec.act, rec.sensor,
+                                                         rec.state, rec.log, rec.cfg)
+        m, d = mj.m, mj.d
+        n = task.delta.size
+        nu = st.tau.size
+        dt = cfg.dt
+        delta, force_mask, F_d = task.delta, task.force_mask, task.F_d
+        t = rec.out.t[0]
+        # A zero-amplitude disturbance adds exactly zero force: skip its mj_applyFT (the result is the same).
+        dist_on = task.dist_params[0] != 0.0
         for k in range(k0, k1):
             mj_step1(m, d)
-            sense(sense_params, extra, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel)
-            axis_trajectory(traj_kind, traj_params, traj_base, traj_axis, t, x_d, v_d)
-            pose_error(x_d, x, X_e, extra)
+            sense(rob, mj, st, k)
+            axis_trajectory(task.traj_kind, task.traj_params, task.traj_base, task.traj_axis, t, st.x_d, st.v_d)
+            pose_error(rob, st.x_d, st.x, st.X_e)
             for i in range(n):
-                X_e[i] *= delta[i]
-                V_e[i] = (v_d[i] - v[i]) * delta[i]
-            depth, rate = surface_query(surf_kind, surf_params, tool_pos, tool_vel, normal)
-            vn = normal[0] * tool_vel[0] + normal[1] * tool_vel[1] + normal[2] * tool_vel[2]
+                st.X_e[i] *= delta[i]
+                st.V_e[i] = (st.v_d[i] - st.v[i]) * delta[i]
+            depth, rate = surface_query(task.surf_kind, task.surf_params, st.tool_pos, st.tool_vel, st.normal)
+            nrm, tv = st.normal, st.tool_vel
+            vn = nrm[0] * tv[0] + nrm[1] * tv[1] + nrm[2] * tv[2]
             for i in range(3):
-                v_t[i] = tool_vel[i] - normal[i] * vn
-            fn = contact_force(contact_params, depth, rate, normal, v_t, f_world)
-            task_wrench(f_world, F)
+                st.v_t[i] = tv[i] - nrm[i] * vn
+            fn = contact_force(task.contact_params, depth, rate, nrm, st.v_t, st.f_world)
+            task_wrench(rob, st.f_world, st.F)
             for i in range(n):
-                F_e[i] = (F_d[i] - F[i]) * force_mask[i]
+                st.F_e[i] = (F_d[i] - st.F[i]) * force_mask[i]
                 # The force sensor's reading, which the law sees (rewards and logs use the true F).
-                F_meas[i] = F[i] + (bias[i] + noise[k, i]) * force_mask[i]
-                F_e_meas[i] = (F_d[i] - F_meas[i]) * force_mask[i]
-            if not law_on:
+                st.F_meas[i] = st.F[i] + (sens.bias[i] + sens.noise[k, i]) * force_mask[i]
+                st.F_e_meas[i] = (F_d[i] - st.F_meas[i]) * force_mask[i]
+            if act.law_on:
+                law_kernel(law, st.J, st.X_e, st.V_e, st.F_e_meas, F_d, st.g, dt, delta, st.tau)
+            else:
                 for j in range(nu):
-                    tau[j] = 0.0
-            elif law_kind == HYBRID:
-                hybrid(J, X_e, V_e, F_e_meas, F_d, g, dt, delta, gains, windup, integral, tau, work)
-            elif law_kind == TT_SERIAL:
-                tt_serial(J, X_e, V_e, F_e_meas, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev,
-                          tau, work)
-            elif law_kind == TT_PARALLEL:
-                tt_parallel(J, X_e, V_e, F_e_meas, F_d, g, dt, delta, gains, windup, integral, tau, work)
+                    st.tau[j] = 0.0
             for j in range(nu):
-                tau[j] += tau_offset[j]
-                ctrl[j] = tau[j]
-            for j in range(qfrc_applied.size):
-                qfrc_applied[j] = 0.0
+                st.tau[j] += act.tau_offset[j]
+                mj.ctrl[j] = st.tau[j]
+            for j in range(mj.qfrc_applied.size):
+                mj.qfrc_applied[j] = 0.0
             if fn > 0.0:
                 for i in range(3):
-                    f_on_tool[i] = -f_world[i]
-                mj_applyFT(m, d, f_on_tool.ctypes.data, zero3.ctypes.data, tool_pos.ctypes.data, tool_body,
-                           qfrc_applied.ctypes.data)
+                    st.f_on_tool[i] = -st.f_world[i]
+                mj_applyFT(m, d, st.f_on_tool.ctypes.data, st.zero3.ctypes.data, st.tool_pos.ctypes.data,
+                           mj.tool_body, mj.qfrc_applied.ctypes.data)
             if dist_on:
-                sinusoidal_force(dist_params, t, f_dist)
-                mj_applyFT(m, d, f_dist.ctypes.data, zero3.ctypes.data, xipos[dist_body].ctypes.data, dist_body,
-                           qfrc_applied.ctypes.data)
-            log_t[k] = t
+                sinusoidal_force(task.dist_params, t, st.f_dist)
+                mj_applyFT(m, d, st.f_dist.ctypes.data, st.zero3.ctypes.data, mj.xipos[mj.dist_body].ctypes.data,
+                           mj.dist_body, mj.qfrc_applied.ctypes.data)
+            log.t[k] = t
             for i in range(n):
-                log_x[k, i] = x[i]
+                log.x[k, i] = st.x[i]
                 # In an uncontrolled direction the desired value is the actual one.
-                log_xd[k, i] = x_d[i] * delta[i] + force_mask[i] * x[i]
-                log_f[k, i] = F[i]
-                log_fd[k, i] = F_d[i] * force_mask[i] + delta[i] * F[i]
-                log_Xe[k, i] = X_e[i]
-                log_Fe[k, i] = F_e[i]
+                log.x_des[k, i] = st.x_d[i] * delta[i] + force_mask[i] * st.x[i]
+                log.f[k, i] = st.F[i]
+                log.f_des[k, i] = F_d[i] * force_mask[i] + delta[i] * st.F[i]
+                log.X_e[k, i] = st.X_e[i]
+                log.F_e[k, i] = st.F_e[i]
             for j in range(nu):
-                log_tau[k, j] = min(max(ctrl[j], ctrl_lo[j]), ctrl_hi[j])  # what the motors apply
-            log_fn[k] = fn
-            log_depth[k] = depth
+                log.tau[k, j] = min(max(mj.ctrl[j], mj.ctrl_lo[j]), mj.ctrl_hi[j])  # what the motors apply
+            log.normal_force[k] = fn
+            log.depth[k] = depth
             mj_step2(m, d)
             t += dt  # mirrors MuJoCo's d->time += m->opt.timestep
-        return t
+            rec.out.k[0] = k + 1
+        rec.out.t[0] = t
 
-    _CACHE[key] = inner_loop
-    return inner_loop
+    @njit
+    def agent_step(rec, action) -> bool:
+        """One agent step with ``action`` (the action space's shape); False, and nothing changed,
+        if it has a non-finite entry. Entries outside [-1, 1] are clipped, as SB3 does for Box actions."""
+        for i in range(action.size):
+            if not math.isfinite(action[i]):
+                return False
+        a = rec.act.a
+        for i in range(action.size):
+            a[i] = min(max(action[i], -1.0), 1.0)
+        out = rec.out
+        apply_action(rec.act, rec.law)
+        k0 = out.k[0]
+        k1 = min(k0 + rec.cfg.frame_skip, rec.cfg.n_physics)
+        physics(rec, k0, k1)
+        finish_step(rec, k0, k1)
+        observe(rec)
+        return True
+
+    step = _CACHE[key] = CompiledStep(agent_step=agent_step, observe=observe)
+    return step

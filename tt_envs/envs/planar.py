@@ -13,6 +13,7 @@ from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
+from tt_envs.envs.records import record
 from tt_envs.robots.planar import PlanarArm, planar_fk, planar_gravity, planar_jacobian
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane, RampPlane
@@ -310,8 +311,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
             action_mode=action_mode, residual_scale=residual_scale, randomize=randomize, force_limit=force_limit,
             safety_penalty=safety_penalty, offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,
             camera={"lookat": np.array([0.45, 0.0, 0.0]), "distance": 2.2, "azimuth": 90.0, "elevation": -90.0},
-            compiled=(_sense_kernel, _pose_error_kernel, _task_wrench_kernel, self.arm.params, (np.zeros(1),))
-            if inner_loop == "compiled" else None,
+            compiled=(_sense_kernel, _pose_error_kernel, _task_wrench_kernel) if inner_loop == "compiled" else None,
         )
 
     @staticmethod
@@ -334,30 +334,28 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
             model.geom_quat[gid] = (math.cos(a / 2), 0.0, 0.0, math.sin(a / 2))
             model.geom_rgba[gid, 3] = 1.0
 
+    def _robot_record(self) -> tuple:
+        return record("PlanarRobot", params=self.arm.params)
+
     def _sense(self) -> None:
-        _sense_kernel(self.arm.params, (), 0, 0, self.data.qpos, self.data.qvel, self._x, self._v, self._J, self._g,
-                      self._tool_pos, self._tool_vel)
+        planar_sense(self.arm.params, self.data.qpos, self.data.qvel, self._x, self._v, self._J, self._g,
+                     self._tool_pos, self._tool_vel)
 
     def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-        _pose_error_kernel(x_d, x, out, ())
+        _pose_error_kernel(None, x_d, x, out)
 
     def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
-        _task_wrench_kernel(f_world, out)
-
-    def _cost_laws(self) -> dict[str, Any]:
-        hc = HybridControl(SELECTIONS["hybrid"], NOMINAL_GAINS["hybrid"], windup_limit=TORQUE_LIMIT)
-        tt = TargetTrackingSerial(SELECTIONS["target_tracking"], NOMINAL_GAINS["target_tracking"],
-                                  axis_weights=TT_AXIS_WEIGHTS)
-        return {"hybrid": (hc, self._J), "target_tracking": (tt, self._J)}
+        _task_wrench_kernel(None, f_world, out)
 
     @property
     def observation_layout(self) -> list[tuple[str, int, str]]:
         return list(self._obs_layout)
 
 
-# The compiled loop's hooks (envs/compiled.py); the Python hooks above do the same.
+# The compiled step's hooks (envs/compiled.py); the Python hooks above call the same kernels.
 @njit(cache=True)
-def _sense_kernel(p, extra, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:
+def planar_sense(p, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:
+    """Tool pose and rate, Jacobian and gravity torques of the planar arm at ``qpos, qvel``."""
     planar_fk(p, qpos, x)
     planar_jacobian(p, qpos, J)
     planar_gravity(p, qpos, g)
@@ -370,16 +368,21 @@ def _sense_kernel(p, extra, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel) ->
     tool_vel[0], tool_vel[1] = v[0], v[1]
 
 
-@njit(cache=True)
-def _pose_error_kernel(x_d, x, out, extra) -> None:
+@njit(inline="always")
+def _sense_kernel(robot, mj, st, k) -> None:
+    planar_sense(robot.params, mj.qpos, mj.qvel, st.x, st.v, st.J, st.g, st.tool_pos, st.tool_vel)
+
+
+@njit(inline="always")
+def _pose_error_kernel(robot, x_d, x, out) -> None:
     out[0] = x_d[0] - x[0]
     out[1] = x_d[1] - x[1]
     e = x_d[2] - x[2]
     out[2] = e - 2.0 * math.pi * round(e / (2.0 * math.pi))  # wrapped to [-pi, pi]
 
 
-@njit(cache=True)
-def _task_wrench_kernel(f_world, out) -> None:
+@njit(inline="always")
+def _task_wrench_kernel(robot, f_world, out) -> None:
     # A point contact at the tool point: no moment about it.
     out[0] = f_world[0]
     out[1] = f_world[1]

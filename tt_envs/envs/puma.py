@@ -14,6 +14,7 @@ from numba import njit
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.envs.compiled import mj_jacSite
+from tt_envs.envs.records import record
 from tt_envs.robots.puma import (
     PumaArm,
     gravity_from_subtrees,
@@ -319,11 +320,13 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         )
         self._bind_buffers()
         if inner_loop == "compiled":
-            extra = (self._site_pos, self.data.site_xmat[self._tool_site], self._axes, self._anchors,
-                     self._subtree_com, self._subtree_mass, self._g_tmp, self._Rd, self._rd_key, self._E,
-                     self._e_rot)
-            self._compiled_hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel,
-                                    np.array([self._tool_site, self._g_mag], dtype=float), extra)
+            self._compiled_hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel)
+
+    def _robot_record(self) -> tuple:
+        return record("PumaRobot", site=int(self._tool_site), g_mag=self._g_mag, site_pos=self._site_pos,
+                      site_mat=self._Ra, axes=self._axes, anchors=self._anchors, subtree_com=self._subtree_com,
+                      subtree_mass=self._subtree_mass, g_tmp=self._g_tmp, Rd=self._Rd, rd_key=self._rd_key,
+                      E=self._E, e_rot=self._e_rot)
 
     def _bind_buffers(self) -> None:
         """Views onto MuJoCo's arrays and scratch buffers for the 1 kHz loop, made once."""
@@ -381,42 +384,35 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         out[0], out[1], out[2] = f_world[0], f_world[1], f_world[2]
         out[3] = out[4] = out[5] = 0.0
 
-    def _cost_laws(self) -> dict[str, Any]:
-        hc = HybridControl(SELECTIONS["hybrid"], NOMINAL_GAINS["hybrid"], windup_limit=max(TORQUE_LIMITS))
-        tt = TargetTrackingSerial(SELECTIONS["target_tracking"], NOMINAL_GAINS["target_tracking"],
-                                  windup_limit=5.0 * float(self.desired_force[0]), axis_weights=TT_AXIS_WEIGHTS)
-        return {"hybrid": (hc, self._J), "target_tracking": (tt, self._J)}
-
     @property
     def observation_layout(self) -> list[tuple[str, int, str]]:
         return list(self._obs_layout)
 
 
-# The compiled loop's hooks (envs/compiled.py): the Python hooks above, statement for statement.
-@njit  # not cached: it calls MuJoCo through a ctypes pointer, which numba cannot cache
-def _sense_kernel(p, extra, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:
-    site_pos, site_mat, axes, anchors, subtree_com, subtree_mass, g_tmp = extra[:7]
+# The compiled step's hooks (envs/compiled.py): the Python hooks above, statement for statement.
+@njit(inline="always")  # inlined into the step; not cached: it calls MuJoCo through a ctypes pointer
+def _sense_kernel(r, mj, st, k) -> None:
+    J, v, x, qvel = st.J, st.v, st.x, mj.qvel
     jacp = J[0:3]
     jacr = J[3:6]
-    mj_jacSite(m, d, jacp.ctypes.data, jacr.ctypes.data, int(p[0]))
+    mj_jacSite(mj.m, mj.d, jacp.ctypes.data, jacr.ctypes.data, r.site)
     for i in range(6):
         acc = 0.0
         for j in range(6):
             acc += J[i, j] * qvel[j]
         v[i] = acc
     for i in range(3):
-        x[i] = site_pos[i]
-    matrix_to_rotvec_into(site_mat.reshape(3, 3), x[3:6])
-    gravity_from_subtrees(axes, anchors, subtree_com, subtree_mass, p[1], g_tmp, g)
+        x[i] = r.site_pos[i]
+    matrix_to_rotvec_into(r.site_mat, x[3:6])
+    gravity_from_subtrees(r.axes, r.anchors, r.subtree_com, r.subtree_mass, r.g_mag, r.g_tmp, st.g)
     for i in range(3):
-        tool_pos[i] = site_pos[i]
-        tool_vel[i] = v[i]
+        st.tool_pos[i] = r.site_pos[i]
+        st.tool_vel[i] = v[i]
 
 
-@njit(cache=True)
-def _pose_error_kernel(x_d, x, out, extra) -> None:
-    Ra = extra[1].reshape(3, 3)
-    Rd, key, E, e_rot = extra[7], extra[8], extra[9], extra[10]
+@njit(inline="always")
+def _pose_error_kernel(r, x_d, x, out) -> None:
+    Ra, Rd, key, E, e_rot = r.site_mat, r.Rd, r.rd_key, r.E, r.e_rot
     for i in range(3):
         out[i] = x_d[i] - x[i]
     if x_d[3] != key[0] or x_d[4] != key[1] or x_d[5] != key[2]:
@@ -430,8 +426,8 @@ def _pose_error_kernel(x_d, x, out, extra) -> None:
         out[3 + i] = e_rot[i]
 
 
-@njit(cache=True)
-def _task_wrench_kernel(f_world, out) -> None:
+@njit(inline="always")
+def _task_wrench_kernel(r, f_world, out) -> None:
     for i in range(3):
         out[i] = f_world[i]
         out[3 + i] = 0.0

@@ -13,6 +13,7 @@ from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingParallel
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
+from tt_envs.envs.records import record
 from tt_envs.robots.stewart import (
     GRAVITY,
     ForwardKinematics,
@@ -22,10 +23,7 @@ from tt_envs.robots.stewart import (
     euler_xyz_into,
     fk_kernel,
     gravity_kernel,
-    invert_kernel,
     jacobian_kernel,
-    rotation_exp,
-    rotation_xyz,
     sense_kernel,
     velocity_kernel,
     wrap_angle,
@@ -350,7 +348,6 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         n_steps = int(round(check_positive("episode_length", episode_length) / physics_dt))
         self._fk_iters = np.zeros(max(n_steps, 1), dtype=np.int64)
         self._fk_res = np.zeros(max(n_steps, 1))
-        self._fk_k = np.zeros(1, dtype=np.int64)   # the compiled sense's physics-step index (self._k)
         self._leg_err_max = 0.0
 
         super().__init__(
@@ -367,26 +364,22 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
             camera={"lookat": np.array([0.1, 0.0, 0.6]), "distance": 3.6, "azimuth": 120.0, "elevation": -20.0},
         )
         if inner_loop == "compiled":
-            self._compiled_hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel,
-                                    self._sense_params(), self._sense_extra())
+            self._compiled_hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel)
 
-    def _sense_params(self) -> np.ndarray:
-        """The compiled sense's flags and numbers (indices: see ``_sense_kernel``)."""
-        fk = self._fk
-        return np.array([self.pose_source == "fk", self._needs_J, self.gravity, fk.tol, fk.max_iter,
-                         self._free_dadr], dtype=float)
-
-    def _sense_extra(self) -> tuple:
-        """The arrays the compiled sense reads and writes: the Python hooks' buffers, the FK state and
-        views onto the platform body's ``xpos``/``xmat`` (order: see ``_sense_kernel``)."""
+    def _robot_record(self) -> tuple:
+        """What the compiled hooks read and write: the Python hooks' buffers, the FK state, views onto
+        the platform body's ``xpos``/``xmat`` and the switches (pose source, HC's J, gravity)."""
         d, plat, fk, b = self.data, self.platform, self._fk, self._platform_body
-        return (plat.base_points, plat.platform_points, plat.home_lengths, d.xpos[b], d.xmat[b].reshape(3, 3),
-                self._slide_qadr.astype(np.int64), self._slide_dadr.astype(np.int64),
-                self._q_meas, self._qd_meas, self._q_kin, self._Jinv, self._work,
-                fk.p, fk.R, fk.J_inv, fk._q, fk._res, fk._step, fk._work, fk._tmp,
-                self._fk_k, self._fk_iters, self._fk_res,
-                self._gravity_vec, plat.masses, plat._gA, plat._gwork, plat._gwrench,
-                self._B, self._dang)
+        return record(
+            "StewartRobot", use_fk=self.pose_source == "fk", needs_J=bool(self._needs_J), gravity=self.gravity,
+            fk_tol=float(fk.tol), fk_max_iter=int(fk.max_iter), free_dadr=int(self._free_dadr),
+            base_points=plat.base_points, platform_points=plat.platform_points, home=plat.home_lengths,
+            p_true=d.xpos[b], R_true=d.xmat[b].reshape(3, 3), slide_qadr=self._slide_qadr.astype(np.int64),
+            slide_dadr=self._slide_dadr.astype(np.int64), q_meas=self._q_meas, qd_meas=self._qd_meas,
+            q_kin=self._q_kin, Jinv=self._Jinv, work=self._work, fk_p=fk.p, fk_R=fk.R, fk_Jinv=fk.J_inv,
+            fk_q=fk._q, fk_res=fk._res, fk_step=fk._step, fk_work=fk._work, fk_tmp=fk._tmp,
+            fk_iters=self._fk_iters, fk_resid=self._fk_res, gvec=self._gravity_vec, masses=plat.masses,
+            g_A=plat._gA, g_work=plat._gwork, g_wrench=plat._gwrench, B=self._B, dang=self._dang)
 
     # ------------------------------------------------------------------ hooks
     def _measure_legs(self) -> None:
@@ -449,10 +442,6 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         self._leg_err_max = 0.0
         return super().reset(seed=seed, options=options)
 
-    def _run_physics(self, k1: int) -> None:
-        self._fk_k[0] = self._k   # the compiled sense logs FK iterations at this index and counts up
-        super()._run_physics(k1)
-
     def _true_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The platform's pose from qpos (valid after mj_step2, when xpos/xmat are stale)."""
         qa = self._free_qadr
@@ -490,8 +479,10 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         p, R = self._true_pose()
         return float(np.abs(self._q_meas - self.platform.leg_lengths(p, R)).max())
 
-    def _info(self, *, k0: int, r_pos: float, r_force: float, max_normal_force: float = 0.0) -> dict[str, Any]:
-        info = super()._info(k0=k0, r_pos=r_pos, r_force=r_force, max_normal_force=max_normal_force)
+    _extra_info = True
+
+    def _step_info(self, k0: int) -> dict[str, Any]:
+        info: dict[str, Any] = {}
         err = self.leg_length_error()
         self._leg_err_max = max(self._leg_err_max, err)
         info["leg_lengths"] = self._q_meas.copy()
@@ -524,116 +515,59 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
             out["fk_residual_max"] = float(self._fk_res[:k].max())
         return out
 
-    # ------------------------------------------------------ controller cost
-    def _cost_laws(self) -> dict[str, Any]:
-        """TT (``J^-1`` of Eq. 18, then the law), HC (``J^-1``, the inversion ``J = (J^-1)^-1``, then
-        HC with its own solve) and, with ``pose_source="fk"``, both again with the FK solve in front
-        (warm-started from the pose one physics step earlier, plus the velocity solve)."""
-        plat = self.platform
-        p, R = self._x[0:3].copy(), rotation_xyz(self._x[3:6])
-        Jinv, J, q, work = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros(6), np.zeros((6, 6))
-        sel = np.array(PAPER_SELECTION)
-        tt = TargetTrackingParallel(sel, NOMINAL_GAINS["target_tracking"], windup_limit=WINDUP_LIMIT)
-        hc = HybridControl(sel, NOMINAL_GAINS["hybrid"], windup_limit=WINDUP_LIMIT)
-        args = (self._X_e, self._V_e, self._F_e, self.desired_force, self._g, self.dt_physics)
-        tau = np.zeros(6)
-
-        def tt_step():
-            plat.sense(p, R, Jinv, q)
-            return tt.compute_into(tau, Jinv, *args)
-
-        def hc_step():
-            plat.sense(p, R, Jinv, q)
-            invert_kernel(Jinv, work, J)
-            return hc.compute_into(tau, J, *args)
-
-        laws = {"target_tracking": tt_step, "hybrid": hc_step}
-        if self.pose_source != "fk":
-            return laws
-        self._measure_legs()
-        q_meas, qd_meas = self._q_meas.copy(), self._qd_meas.copy()
-        dt = self.dt_physics
-        p_prev = p - dt * self._v[0:3]
-        R_prev = rotation_exp(-dt * self._v[3:6]) @ R
-        fk = ForwardKinematics(plat, tol=self._fk.tol, max_iter=self._fk.max_iter)
-        v = np.zeros(6)
-
-        def fk_pose():
-            fk.reset(p_prev, R_prev)
-            fk.solve(q_meas)
-            fk.velocity(qd_meas, v)
-
-        def tt_fk_step():
-            fk_pose()
-            return tt.compute_into(tau, fk.J_inv, *args)
-
-        def hc_fk_step():
-            fk_pose()
-            invert_kernel(fk.J_inv, work, J)
-            return hc.compute_into(tau, J, *args)
-
-        laws["target_tracking+fk"] = tt_fk_step
-        laws["hybrid+fk"] = hc_fk_step
-        return laws
-
     @property
     def observation_layout(self) -> list[tuple[str, int, str]]:
         return list(self._obs_layout)
 
 
-# The compiled loop's hooks (envs/compiled.py): the Python hooks above, statement for statement.
-# params: [fk?, needs_J?, gravity?, fk_tol, fk_max_iter, free_dadr]; extra: StewartPlaneEnv._sense_extra.
-@njit(cache=True)
-def _sense_kernel(params, extra, m, d, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:
-    M, N, home, p_true, R_true, slide_qadr, slide_dadr = extra[0:7]
-    q_meas, qd_meas, q_kin, Jinv, work = extra[7:12]
-    fk_p, fk_R, fk_Jinv, fk_q, fk_res, fk_step, fk_work, fk_tmp = extra[12:20]
-    fk_k, fk_iters, fk_resid = extra[20:23]
-    gvec, masses, g_A, g_work, g_wrench = extra[23:28]
-    fd = int(params[5])
+# The compiled step's hooks (envs/compiled.py): the Python hooks above, statement for statement.
+@njit(inline="always")
+def _sense_kernel(r, mj, st, k) -> None:
+    qpos, qvel, x, v, J = mj.qpos, mj.qvel, st.x, st.v, st.J
+    Jinv = r.Jinv
+    fd = r.free_dadr
     for i in range(3):
-        tool_pos[i] = p_true[i]
-        tool_vel[i] = qvel[fd + i]
-    if params[0] == 0.0:   # pose from the simulator
-        R = R_true
-        sense_kernel(M, N, p_true, R, Jinv, q_kin)
+        st.tool_pos[i] = r.p_true[i]
+        st.tool_vel[i] = qvel[fd + i]
+    if not r.use_fk:   # pose from the simulator
+        R = r.R_true
+        sense_kernel(r.base_points, r.platform_points, r.p_true, R, Jinv, r.q_kin)
         for i in range(3):
-            x[i] = p_true[i]
-            v[i] = tool_vel[i]
+            x[i] = r.p_true[i]
+            v[i] = st.tool_vel[i]
         for i in range(3):
             v[3 + i] = R[i, 0] * qvel[fd + 3] + R[i, 1] * qvel[fd + 4] + R[i, 2] * qvel[fd + 5]
-    else:                  # numerical FK on the measured leg lengths, warm-started
+    else:              # numerical FK on the measured leg lengths, warm-started
         for i in range(6):
-            q_meas[i] = home[i] + qpos[slide_qadr[i]]
-            qd_meas[i] = qvel[slide_dadr[i]]
-        it, resid = fk_kernel(M, N, q_meas, fk_p, fk_R, fk_Jinv, fk_q, fk_res, fk_step, fk_work, fk_tmp,
-                              params[3], int(params[4]))
-        k = fk_k[0]
-        if k < fk_iters.size:
-            fk_iters[k] = it
-            fk_resid[k] = resid
-        R = fk_R
+            r.q_meas[i] = r.home[i] + qpos[r.slide_qadr[i]]
+            r.qd_meas[i] = qvel[r.slide_dadr[i]]
+        it, resid = fk_kernel(r.base_points, r.platform_points, r.q_meas, r.fk_p, r.fk_R, r.fk_Jinv, r.fk_q,
+                              r.fk_res, r.fk_step, r.fk_work, r.fk_tmp, r.fk_tol, r.fk_max_iter)
+        if k < r.fk_iters.size:
+            r.fk_iters[k] = it
+            r.fk_resid[k] = resid
+        R = r.fk_R
         for i in range(6):
             for j in range(6):
-                Jinv[i, j] = fk_Jinv[i, j]
+                Jinv[i, j] = r.fk_Jinv[i, j]
         for i in range(3):
-            x[i] = fk_p[i]
-        velocity_kernel(fk_Jinv, qd_meas, fk_work, v)
-    fk_k[0] += 1
+            x[i] = r.fk_p[i]
+        velocity_kernel(r.fk_Jinv, r.qd_meas, r.fk_work, v)
     euler_xyz_into(R, x[3:6])
-    if params[1] != 0.0:   # HC: J = (J^-1)^-1
-        jacobian_kernel(Jinv, work, J)
+    if r.needs_J:   # HC: J = (J^-1)^-1
+        jacobian_kernel(Jinv, r.work, J)
     else:
         for i in range(6):
             for j in range(6):
                 J[i, j] = Jinv[i, j]
-    if params[2] != 0.0:
-        gravity_kernel(M, N, x[0:3], R, Jinv, gvec, masses, g_A, g_work, g_wrench, g)
+    if r.gravity:
+        gravity_kernel(r.base_points, r.platform_points, x[0:3], R, Jinv, r.gvec, r.masses, r.g_A, r.g_work,
+                       r.g_wrench, st.g)
 
 
-@njit(cache=True)
-def _pose_error_kernel(x_d, x, out, extra) -> None:
-    B, dang = extra[28], extra[29]
+@njit(inline="always")
+def _pose_error_kernel(r, x_d, x, out) -> None:
+    B, dang = r.B, r.dang
     for i in range(3):
         out[i] = x_d[i] - x[i]
         dang[i] = wrap_angle(x_d[3 + i] - x[3 + i])
@@ -642,8 +576,8 @@ def _pose_error_kernel(x_d, x, out, extra) -> None:
         out[3 + i] = B[i, 0] * dang[0] + B[i, 1] * dang[1] + B[i, 2] * dang[2]
 
 
-@njit(cache=True)
-def _task_wrench_kernel(f_world, out) -> None:
+@njit(inline="always")
+def _task_wrench_kernel(r, f_world, out) -> None:
     # A point contact at H: the force, and no moment about H.
     for i in range(3):
         out[i] = f_world[i]

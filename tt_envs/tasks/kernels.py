@@ -36,6 +36,15 @@ def profile(kind: int, params: np.ndarray, t: float) -> tuple[float, float]:
 
 
 @njit(cache=True)
+def phase_angle(kind: int, params: np.ndarray, t: float) -> float:
+    """The profile's phase at ``t`` (the observation's sin/cos entries): the sinusoid's argument,
+    frozen from ``hold_after`` on, or ``2 pi t / period`` of the stroke."""
+    if kind == SINUSOID:
+        return params[1] * min(t, params[3]) + params[2]
+    return math.pi * t * params[0] / params[1]  # 2 pi t / period, period = 2 travel / speed
+
+
+@njit(cache=True)
 def axis_trajectory(kind: int, params: np.ndarray, base: np.ndarray, axis: int, t: float,
                     x_d: np.ndarray, v_d: np.ndarray) -> None:
     p, pdot = profile(kind, params, t)

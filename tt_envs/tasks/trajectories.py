@@ -97,10 +97,7 @@ class AxisTrajectory:
 
     def phase_angle(self, t: float) -> float:
         """The profile's phase at ``t`` from the live ``params`` (which randomisation rewrites)."""
-        p = self.params
-        if self.kernel_kind == kernels.SINUSOID:
-            return p[1] * min(t, p[3]) + p[2]
-        return math.pi * t * p[0] / p[1]  # 2 pi t / period, period = 2 travel / speed
+        return kernels.phase_angle(self.kernel_kind, self.params, float(t))
 
     def amplitude_period(self) -> tuple[float, float]:
         """``(A, T)``: the sinusoid's amplitude and period, or the stroke's travel and period."""

@@ -1,0 +1,83 @@
+"""Named records: the state the compiled step reads and writes, in bundles each owner builds.
+
+Every record is a named tuple of numpy arrays and scalars (numba types it as a ``NamedTuple`` and
+reads fields by name, so no positional tuple crosses the Python/compiled boundary). The arrays are
+the owners' own buffers: a compiled write is seen by Python and the other way round.
+
+The records of one env are carried into the compiled step inside one :class:`StepRecord` (a numba
+``StructRef``). Passing a struct costs one pointer unbox per call, where passing the same arrays as
+arguments costs about 0.2 µs of type checking and unboxing each: with ~80 arrays that alone is most
+of a 20-physics-step agent step's budget.
+
+Buffers with a per-env value are made by :class:`Batch` with a leading batch axis; a single env is
+a batch of one and holds row 0 (a view). A vector env (many envs in one compiled call) allocates
+``n`` rows and hands row ``b`` to env ``b``, so its batched observations, rewards and flags are the
+arrays themselves, with no stacking.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+from typing import Any
+
+import numpy as np
+from numba import types
+from numba.experimental import structref
+
+_CLASSES: dict[tuple[str, tuple[str, ...]], type] = {}
+
+
+def record(name: str, **fields: Any) -> tuple:
+    """A named tuple ``name(**fields)``; one class per (name, field names), so that numba compiles
+    each layout once per process however many envs build it."""
+    key = (name, tuple(fields))
+    cls = _CLASSES.get(key)
+    if cls is None:
+        cls = _CLASSES[key] = namedtuple(name, key[1])
+    return cls(**fields)
+
+
+class Batch:
+    """Allocates per-env buffers with a leading batch axis of ``size`` rows.
+
+    ``zeros(shape)`` returns the whole ``(size, *shape)`` array; ``row(array)`` the row of env
+    ``index``. A single env is ``Batch(1, 0)``.
+    """
+
+    def __init__(self, size: int = 1, index: int = 0):
+        if not (isinstance(size, int) and size >= 1 and 0 <= index < size):
+            raise ValueError(f"Batch(size={size!r}, index={index!r}) needs size >= 1 and 0 <= index < size")
+        self.size, self.index = size, index
+        self.arrays: dict[str, np.ndarray] = {}
+
+    def zeros(self, name: str, shape: tuple[int, ...] | int, dtype: Any = np.float64) -> np.ndarray:
+        """This env's row of a new (or the batch's shared) ``(size, *shape)`` buffer ``name``."""
+        shape = (shape,) if isinstance(shape, int) else tuple(shape)
+        full = self.arrays.get(name)
+        if full is None:
+            full = self.arrays[name] = np.zeros((self.size, *shape), dtype=dtype)
+        elif full.shape[1:] != shape or full.dtype != np.dtype(dtype):
+            raise ValueError(f"batch buffer {name!r} is {full.shape[1:]} {full.dtype}, asked for {shape} {dtype}")
+        return full[self.index]
+
+
+@structref.register
+class StepRecordType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class StepRecord(structref.StructRefProxy):
+    """Everything one env's compiled step touches, by owner:
+
+    ``mj`` (MuJoCo pointers and views, the base env), ``robot`` (the robot's sensing state, its
+    module), ``task`` (trajectory, surface, contact, disturbance, selection), ``law`` (the control
+    law's gains and state, :meth:`tt_envs.control.laws._Law.record`), ``act`` (what the action
+    drives), ``sensor`` (force-sensor noise and bias), ``state`` (the task-space state of this physics
+    step), ``log`` (per-physics-step episode log), ``cfg`` (episode constants, rewards, limits) and
+    ``out`` (what one agent step returns: observation, reward terms, flags, counters).
+    """
+
+
+STEP_FIELDS = ("mj", "robot", "task", "law", "act", "sensor", "state", "log", "cfg", "out")
+structref.define_proxy(StepRecord, StepRecordType, list(STEP_FIELDS))
