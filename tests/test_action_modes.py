@@ -8,8 +8,9 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 import tt_envs  # noqa: F401
 from baselines.policies import ScriptedPolicy
 from tt_envs.metrics import masked_norms
+from tt_envs.registry import ROBOTS
 
-ENV_IDS = ["TargetTrack-Planar-v0", "TargetTrack-PUMA-v0", "TargetTrack-Stewart-v0"]
+ENV_IDS = [r.env_id for r in ROBOTS]
 MODES = ["gains", "residual", "torque"]
 
 

@@ -5,11 +5,9 @@ import re
 
 import pytest
 
-from tt_envs.envs.planar import PlanarWallEnv
-from tt_envs.envs.puma import PumaWallEnv
-from tt_envs.envs.stewart import StewartPlaneEnv
+from tt_envs.registry import ROBOTS
 
-ENVS = [PlanarWallEnv, PumaWallEnv, StewartPlaneEnv]
+ENVS = [r.env_class() for r in ROBOTS]
 
 
 def _table(doc: str, heading: str) -> list[list[str]]:
@@ -35,8 +33,9 @@ def _literal(cell: str):
 
 @pytest.mark.parametrize("cls", ENVS)
 def test_arguments_table_lists_every_keyword_with_its_default(cls):
-    params = {k: p.default for k, p in inspect.signature(cls.__init__).parameters.items()
-              if k not in ("self", "unknown")}
+    params = cls.keywords()  # the robot's own keywords and the shared ones (envs/options.py), with defaults
+    own = {k for k, p in inspect.signature(cls.__init__).parameters.items() if p.kind is p.POSITIONAL_OR_KEYWORD}
+    assert own - {"self"} <= set(params)
     documented = {}
     for row in _table(cls.__doc__, "Arguments"):
         if not row[0]:

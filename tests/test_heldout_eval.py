@@ -19,6 +19,7 @@ import tt_envs  # noqa: F401
 from baselines.evaluate import main
 from baselines.heldout import HeldoutError, load_gains_file, representative_scenario, summarise
 from baselines.suites import DEFAULT_CONFIG_DIR
+from tt_envs.registry import ROBOTS
 from tt_envs.scenarios import HELDOUT_DIR, load_heldout
 
 PUMA = "TargetTrack-PUMA-v0"
@@ -132,7 +133,7 @@ def test_shipped_heldout_set_first_scenarios(tmp_path):
 def test_list_names_heldout_suites_and_all_stays_paper_only(capsys):
     assert main(["--list"]) == 0
     listed = capsys.readouterr().out.split()
-    for robot in ("planar", "puma", "stewart"):
+    for robot in (r.name for r in ROBOTS):
         assert robot in listed
         if (HELDOUT_DIR / f"{robot}.yaml").is_file():
             assert f"heldout-{robot}" in listed

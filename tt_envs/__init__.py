@@ -11,18 +11,15 @@ Importing the package registers the environment ids (Gymnasium has no plugin aut
 ``gym.make("tt_envs:TargetTrack-Planar-v0")`` works in a process that never imported tt_envs.
 """
 
-from gymnasium.envs.registration import register, registry
+from gymnasium.envs.registration import register
+from gymnasium.envs.registration import registry as gym_registry
+
+from tt_envs.registry import ENV_IDS, ROBOTS
 
 __version__ = "0.1.0"
 
-ENV_IDS = {
-    "TargetTrack-Planar-v0": "tt_envs.envs.planar:PlanarWallEnv",
-    "TargetTrack-Stewart-v0": "tt_envs.envs.stewart:StewartPlaneEnv",
-    "TargetTrack-PUMA-v0": "tt_envs.envs.puma:PumaWallEnv",
-}
+for _robot in ROBOTS:
+    if _robot.env_id not in gym_registry:
+        register(id=_robot.env_id, entry_point=_robot.entry_point, disable_env_checker=False)
 
-for _env_id, _entry in ENV_IDS.items():
-    if _env_id not in registry:
-        register(id=_env_id, entry_point=_entry, disable_env_checker=False)
-
-__all__ = ["ENV_IDS", "__version__"]
+__all__ = ["ENV_IDS", "ROBOTS", "__version__"]

@@ -39,6 +39,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from tt_envs.registry import ROBOT_ENV_IDS  # noqa: F401  (re-exported: robot name -> env id)
+
 #: Scenario parameter names in draw order, with their unit.
 PARAMETERS: dict[str, str] = {
     "stiffness": "N/m", "damping": "N s/m", "friction": "-", "sensor_noise": "N", "sensor_bias": "N",
@@ -147,8 +149,6 @@ def draw(rng: np.random.Generator, ranges: Mapping[str, tuple[float, float]],
 # ------------------------------------------------------------------ held-out sets
 #: The repository's held-out scenario files (editable installs).
 HELDOUT_DIR = Path(__file__).resolve().parents[1] / "configs" / "heldout"
-ROBOT_ENV_IDS = {"planar": "TargetTrack-Planar-v0", "puma": "TargetTrack-PUMA-v0",
-                 "stewart": "TargetTrack-Stewart-v0"}
 
 
 @dataclass(frozen=True)

@@ -25,14 +25,16 @@ from gymnasium import spaces
 
 from tt_envs import scenarios
 from tt_envs.control.laws import _Law
+from tt_envs.envs.options import ACTION_MODES, SharedOptions, argument_rows, positive
 from tt_envs.envs.records import Batch, StepRecord, record
 from tt_envs.metrics import error_summary, masked_norms
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
 from tt_envs.tasks.trajectories import AxisTrajectory
 
-#: ``action_mode`` keyword values: what the action drives (see the robots' Action Space sections).
-ACTION_MODES = ("gains", "residual", "torque")
+__all__ = ["ACTION_MODES", "TargetTrackEnv", "check_choice", "check_positive"]
+#: Largest ``gain_decades``: the action range is 10^(+-gain_decades) times each nominal gain.
+MAX_GAIN_DECADES = 6.0
 #: Default ``residual_scale`` as a fraction of each actuator's torque limit.
 RESIDUAL_FRACTION = 0.1
 #: Default ``force_limit`` as a multiple of the (keyword) desired force.
@@ -41,19 +43,13 @@ FORCE_LIMIT_FACTOR = 5.0
 
 def check_choice(name: str, value: Any, allowed: Sequence[Any]) -> None:
     """Raise a ValueError naming the keyword, the bad value and the allowed ones."""
-    if value not in allowed:
+    if not isinstance(value, type(allowed[0])) or value not in allowed:
         raise ValueError(f"{name}={value!r} is not allowed; choose one of {list(allowed)}")
 
 
 def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as float if finite and > 0 (or >= 0); otherwise raise naming it."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}={value!r} must be a number") from None
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        raise ValueError(f"{name}={value!r} must be finite and {'>= 0' if allow_zero else '> 0'}")
-    return v
+    """Return ``value`` as float if a real number, finite and > 0 (or >= 0); otherwise raise naming it."""
+    return positive(name, value, allow_zero=allow_zero)
 
 
 def reject_unknown(cls_name: str, unknown: Mapping[str, Any], allowed: Sequence[str]) -> None:
@@ -85,27 +81,16 @@ class TargetTrackEnv(gym.Env):
         disturbance: SinusoidalForce | None,
         disturbance_body: int,
         q_start: np.ndarray,
-        episode_length: float,
-        agent_dt: float,
-        gain_decades: float,
-        position_weight: float,
-        force_weight: float,
-        position_scale: float,
-        force_scale: float,
-        divergence_penalty: float,
-        max_joint_speed: float,
-        render_mode: str | None,
+        options: SharedOptions,
         camera: Mapping[str, Any] | None = None,
         compiled: tuple[Any, Any, Any] | None = None,
         batch: Batch | None = None,
-        action_mode: str = "gains",
-        residual_scale: float | Sequence[float] | None = None,
-        randomize: bool | Mapping[str, Any] = False,
-        force_limit: float | None = None,
-        safety_penalty: float = 100.0,
         offset_range: tuple[float, float] = (0.0, 0.0),
         max_amplitude: float = math.inf,
     ):
+        """The robot builds the model, law, task pieces and hooks; ``options`` are the shared
+        keywords (:class:`~tt_envs.envs.options.SharedOptions`, already checked)."""
+        self.options = opts = options
         self.model = model
         self.data = mujoco.MjData(model)
         self.dt_physics = float(model.opt.timestep)
@@ -133,50 +118,49 @@ class TargetTrackEnv(gym.Env):
         self.disturbance_body = disturbance_body
         self._q_start = np.array(q_start, dtype=float)  # a copy: init_qpos is never edited in place
 
-        self.episode_length = check_positive("episode_length", episode_length)
-        agent_dt = check_positive("agent_dt", agent_dt)
+        self.episode_length = opts.episode_length
+        agent_dt = opts.agent_dt
         self.frame_skip = int(round(agent_dt / self.dt_physics))
         if self.frame_skip < 1 or abs(self.frame_skip * self.dt_physics - agent_dt) > 1e-9:
             raise ValueError(f"agent_dt={agent_dt!r} must be a whole multiple of the physics step {self.dt_physics}")
         self.n_physics = int(round(self.episode_length / self.dt_physics))
         if self.n_physics < 1:
-            raise ValueError(f"episode_length={episode_length!r} is shorter than one physics step "
+            raise ValueError(f"episode_length={opts.episode_length!r} is shorter than one physics step "
                              f"({self.dt_physics} s)")
         self.frame_skip = min(self.frame_skip, self.n_physics)
         self.agent_dt = self.frame_skip * self.dt_physics
         self.metadata = {**self.metadata, "render_fps": max(1, int(round(1.0 / self.agent_dt)))}
-        self.gain_decades = check_positive("gain_decades", gain_decades)
-        self.position_weight = check_positive("position_weight", position_weight, allow_zero=True)
-        self.force_weight = check_positive("force_weight", force_weight, allow_zero=True)
-        self.position_scale = check_positive("position_scale", position_scale)
-        self.force_scale = check_positive("force_scale", force_scale)
-        self.divergence_penalty = check_positive("divergence_penalty", divergence_penalty, allow_zero=True)
-        self.max_joint_speed = check_positive("max_joint_speed", max_joint_speed)
-        check_choice("action_mode", action_mode, ACTION_MODES)
-        self.action_mode = action_mode
+        self.gain_decades = opts.gain_decades
+        if self.gain_decades > MAX_GAIN_DECADES:
+            raise ValueError(f"gain_decades={opts.gain_decades!r} must be <= {MAX_GAIN_DECADES}: a gain "
+                             f"10^{MAX_GAIN_DECADES} times its nominal value is already far past any stable loop, "
+                             "and larger ones overflow to inf")
+        self.position_weight, self.force_weight = opts.position_weight, opts.force_weight
+        self.position_scale = opts.position_scale
         f0 = float(np.linalg.norm(self.desired_force))
-        self.force_limit = (FORCE_LIMIT_FACTOR * f0 if force_limit is None
-                            else check_positive("force_limit", force_limit))
+        self.force_scale = f0 if opts.force_scale is None else opts.force_scale
+        self.divergence_penalty = opts.divergence_penalty
+        self.max_joint_speed = opts.max_joint_speed
+        self.action_mode = opts.action_mode
+        self.force_limit = FORCE_LIMIT_FACTOR * f0 if opts.force_limit is None else opts.force_limit
         if self.force_limit <= f0:
-            raise ValueError(f"force_limit={force_limit!r} N must exceed the desired force {f0} N")
-        self.safety_penalty = check_positive("safety_penalty", safety_penalty, allow_zero=True)
+            raise ValueError(f"force_limit={opts.force_limit!r} N must exceed the desired force {f0} N")
+        self.safety_penalty = opts.safety_penalty
         if not (model.actuator_ctrllimited.all() and model.nu > 0):
             raise RuntimeError("every actuator needs a ctrlrange: torque and residual actions scale with it")
         self.torque_limit = np.abs(model.actuator_ctrlrange).max(axis=1)
-        checked = self._check_residual_scale(residual_scale, model.nu)
+        checked = self._check_residual_scale(opts.residual_scale, model.nu)
         self.residual_scale = RESIDUAL_FRACTION * self.torque_limit if checked is None else checked
         self.max_amplitude = float(max_amplitude)
         self.nominal_scenario = self._scenario_of_objects()
         try:
-            self.randomization = scenarios.resolve_ranges(randomize, self.nominal_scenario, offset_range,
+            self.randomization = scenarios.resolve_ranges(opts.randomize, self.nominal_scenario, offset_range,
                                                           self.max_amplitude)
         except scenarios.ScenarioError as exc:
             raise ValueError(str(exc)) from None
         self.scenario = dict(self.nominal_scenario)
         self._surface_point0 = surface.params[0:3].copy()
-        if render_mode is not None:
-            check_choice("render_mode", render_mode, self.metadata["render_modes"])
-        self.render_mode = render_mode
+        self.render_mode = opts.render_mode
         self._camera = dict(camera or {})
         self._renderer = None
 
@@ -209,11 +193,11 @@ class TargetTrackEnv(gym.Env):
         self._noise = z("sensor.noise", (N, n))
         self._bias = z("sensor.bias", n)
         # What the action adds to (residual) or replaces (torque) the law's output.
-        self._law_on = action_mode != "torque"
+        self._law_on = self.action_mode != "torque"
         self._tau_offset = z("act.tau_offset", nu)
         self._tau_script = np.zeros(nu)
         self._gain_log10 = z("act.log10", len(self.action_gains))
-        k_act = len(self.action_gains) if action_mode == "gains" else nu
+        k_act = len(self.action_gains) if self.action_mode == "gains" else nu
         self._last_action = z("act.a", k_act)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(k_act,), dtype=np.float32)
         self._obs_layout = self._observation_layout()
@@ -266,20 +250,62 @@ class TargetTrackEnv(gym.Env):
         return self.agent_dt
 
     # ------------------------------------------------------------- keywords
+    #: The robot's defaults for shared keywords that differ from SharedOptions' (e.g. episode_length).
+    shared_defaults: dict[str, Any] = {}
+    #: Coarsest physics step the robot's contact and constraints stay stable with (s), and why.
+    max_physics_dt: tuple[float, str] = (0.005, "too coarse for the 1 kHz inner loop")
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        # The shared keywords' rows close the robot's ``## Arguments`` table (the docstring's last section).
+        doc = cls.__doc__ or ""
+        if "## Arguments" in doc and "| inner_loop |" not in doc:
+            cls.__doc__ = doc.rstrip() + "\n" + argument_rows(cls.shared_defaults) + "    "
+
     @classmethod
     def _keywords(cls) -> tuple[str, ...]:
-        """The keyword names of the robot class's ``__init__`` (its public arguments)."""
+        """The robot's own keyword names (its ``__init__``'s named parameters)."""
         code = cls.__init__.__code__
         return code.co_varnames[1:code.co_argcount + code.co_kwonlyargcount]
 
-    def _accept_keywords(self, local_vars: Mapping[str, Any], unknown: Mapping[str, Any]) -> None:
-        """Reject unknown keywords (naming them and the allowed ones) and record the known ones for
-        pickling (``EzPickle``). Call first thing in a robot's ``__init__`` with ``locals()``."""
+    @classmethod
+    def keywords(cls) -> dict[str, Any]:
+        """Every keyword the env takes with its default: the robot's own, then the shared ones."""
+        import inspect
+
+        own = {k: p.default for k, p in inspect.signature(cls.__init__).parameters.items()
+               if p.kind is p.POSITIONAL_OR_KEYWORD and k != "self"}
+        defaults = {f: getattr(SharedOptions(), f) for f in SharedOptions.names()}
+        defaults.update(cls.shared_defaults)
+        return {**own, **defaults}
+
+    def _accept_keywords(self, local_vars: Mapping[str, Any], options: Mapping[str, Any]) -> SharedOptions:
+        """Refuse unknown keywords (naming them and the allowed ones), resolve and check the shared
+        ones, and record every given keyword for pickling (``EzPickle``). Call first thing in a
+        robot's ``__init__`` with ``locals()`` and its ``**options``."""
         from gymnasium.utils import EzPickle
 
         names = self._keywords()
-        reject_unknown(type(self).__name__, unknown, list(names))
-        EzPickle.__init__(self, **{k: local_vars[k] for k in names})
+        shared = SharedOptions.names()
+        reject_unknown(type(self).__name__, {k: v for k, v in options.items() if k not in shared},
+                       [*names, *shared])
+        EzPickle.__init__(self, **{k: local_vars[k] for k in names}, **options)
+        opts = SharedOptions.resolve(options, self.shared_defaults)
+        limit, why = self.max_physics_dt
+        if opts.physics_dt > limit:
+            raise ValueError(f"physics_dt={opts.physics_dt!r} is {why}; use <= {limit} s")
+        return opts
+
+    def _merged_gains(self, nominal: Mapping[str, float], gains: Mapping[str, Any] | None) -> dict[str, float]:
+        """The controller's nominal gains with the ``gains`` keyword's overrides (names checked)."""
+        out = dict(nominal)
+        if gains:
+            bad = set(gains) - set(out)
+            if bad:
+                raise ValueError(f"unknown gain(s) {sorted(bad)}; allowed: {sorted(out)}")
+            for k, v in gains.items():
+                out[k] = positive(f"gains: {k}", v, allow_zero=True)
+        return out
 
     # ------------------------------------------------------------------ hooks
     def _sense(self) -> None:  # pragma: no cover - abstract

@@ -152,7 +152,6 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     | keyword | default | meaning |
     |---|---|---|
     | controller | ``"target_tracking"`` | also ``"hybrid"``, ``"position"`` (HC, S = I), ``"force"`` (HC, S = 0) |
-    | gains | ``None`` | dict overriding nominal gains (names as in ``NOMINAL_GAINS``) |
     | surface | ``"flat"`` | ``"flat"`` or ``"ramp"`` (position disturbance) |
     | ramp_height | 0.01 | m, toward the arm |
     | ramp_start | 0.15 | m along y above ``y0`` where the ramp begins |
@@ -162,7 +161,6 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     | disturbance_amplitude | 5.0 | N |
     | disturbance_frequency | 1.0 | Hz |
     | hand_angle | 0.0 | rad, desired ``theta`` from the wall normal; the paper uses 0 and pi/3 |
-    | desired_force | 10.0 | N along the wall's inward normal |
     | trajectory | ``"sinusoid"`` | ``y0 + A(1 + sin(2 pi t / T - pi/2))`` until ``hold_after``, then held; or |
     |  |  | ``"constant_velocity"``: back-and-forth stroke of ``stroke_travel`` at ``stroke_speed`` |
     | trajectory_amplitude | 0.2 | m (A) |
@@ -172,23 +170,6 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     | stroke_travel | 0.4 | m |
     | wall_stiffness | 1.0e4 | N/m |
     | wall_damping | 30.0 | N s/m |
-    | friction | 0.0 | Coulomb coefficient |
-    | episode_length | 15.0 | s |
-    | physics_dt | 0.001 | s |
-    | agent_dt | 0.02 | s, a whole multiple of ``physics_dt``; ``episode_length`` gives one decision per episode |
-    | action_mode | ``"gains"`` | also ``"residual"``, ``"torque"`` (see Action Space) |
-    | gain_decades | 1.0 | decades of gain per unit action |
-    | residual_scale | ``None`` | N m (N) per unit residual action; ``None``: 0.1 x each motor's torque limit |
-    | randomize | ``False`` | ``True`` (default ranges) or a dict of ranges (see Randomisation) |
-    | position_weight, force_weight | 1.0, 1.0 | reward weights |
-    | position_scale | 0.01 | m (and rad) that count as one unit of position error |
-    | force_scale | ``None`` | N that count as one unit of force error; ``None``: ``desired_force`` |
-    | divergence_penalty | 100.0 | reward of the step on which the simulation diverged |
-    | force_limit | ``None`` | N of contact force that ends the episode; ``None``: 5 x ``desired_force`` |
-    | safety_penalty | 100.0 | subtracted from the reward of the step that exceeded ``force_limit`` |
-    | max_joint_speed | 100.0 | rad/s above which the simulation counts as diverged |
-    | render_mode | ``None`` | ``"human"`` or ``"rgb_array"`` |
-    | inner_loop | ``"compiled"`` | ``"compiled"`` (numba, envs/compiled.py) or ``"python"`` (the reference loop) |
     """
 
     axis_names = ("x", "y", "theta")
@@ -197,7 +178,6 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     def __init__(
         self,
         controller: str = "target_tracking",
-        gains: dict[str, float] | None = None,
         surface: str = "flat",
         ramp_height: float = 0.01,
         ramp_start: float = 0.15,
@@ -207,7 +187,6 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         disturbance_amplitude: float = 5.0,
         disturbance_frequency: float = 1.0,
         hand_angle: float = 0.0,
-        desired_force: float = 10.0,
         trajectory: str = "sinusoid",
         trajectory_amplitude: float = 0.2,
         trajectory_period: float = 8.0,
@@ -216,52 +195,23 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         stroke_travel: float = 0.4,
         wall_stiffness: float = 1.0e4,
         wall_damping: float = 30.0,
-        friction: float = 0.0,
-        episode_length: float = 15.0,
-        physics_dt: float = 0.001,
-        agent_dt: float = 0.02,
-        action_mode: str = "gains",
-        gain_decades: float = 1.0,
-        residual_scale: float | None = None,
-        randomize: bool | dict[str, Any] = False,
-        position_weight: float = 1.0,
-        force_weight: float = 1.0,
-        position_scale: float = 0.01,
-        force_scale: float | None = None,
-        divergence_penalty: float = 100.0,
-        force_limit: float | None = None,
-        safety_penalty: float = 100.0,
-        max_joint_speed: float = 100.0,
-        render_mode: str | None = None,
-        inner_loop: str = "compiled",
-        **unknown: Any,
+        **options: Any,
     ):
-        self._accept_keywords(locals(), unknown)
+        opts = self._accept_keywords(locals(), options)
         check_choice("controller", controller, list(SELECTIONS))
         check_choice("surface", surface, ["flat", "ramp"])
         check_choice("disturbance", disturbance, ["none", "force"])
         check_choice("trajectory", trajectory, ["sinusoid", "constant_velocity"])
-        check_choice("inner_loop", inner_loop, ["compiled", "python"])
-        if not (isinstance(hand_angle, (int, float)) and abs(hand_angle) < math.pi / 2):
+        if isinstance(hand_angle, bool) or not (isinstance(hand_angle, (int, float)) and abs(hand_angle) < math.pi / 2):
             raise ValueError(f"hand_angle={hand_angle!r} must be a number in (-pi/2, pi/2) rad")
-        desired_force = check_positive("desired_force", desired_force)
-        physics_dt = check_positive("physics_dt", physics_dt)
-        if physics_dt > 0.005:
-            raise ValueError(f"physics_dt={physics_dt!r} is too coarse for the 1 kHz inner loop; use <= 0.005 s")
+        desired_force = opts.desired_force
 
         self.arm = PlanarArm()
         self.controller = controller
         self.hand_angle = float(hand_angle)
         delta = np.array(SELECTIONS[controller])
 
-        nominal = dict(NOMINAL_GAINS[controller])
-        if gains is not None:
-            if not isinstance(gains, dict):
-                raise ValueError(f"gains={gains!r} must be a dict of gain name -> value")
-            bad = set(gains) - set(nominal)
-            if bad:
-                raise ValueError(f"unknown gain(s) {sorted(bad)}; allowed: {sorted(nominal)}")
-            nominal.update({k: float(v) for k, v in gains.items()})
+        nominal = self._merged_gains(NOMINAL_GAINS[controller], opts.gains)
         if controller == "target_tracking":
             law = TargetTrackingSerial(delta, nominal, windup_limit=5.0 * desired_force,
                                        axis_weights=TT_AXIS_WEIGHTS)
@@ -286,7 +236,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
                              length=float(ramp_length), top=float(ramp_top), height=float(ramp_height))
         contact = PenaltyContact(stiffness=check_positive("wall_stiffness", wall_stiffness),
                                  damping=check_positive("wall_damping", wall_damping, allow_zero=True),
-                                 friction=check_positive("friction", friction, allow_zero=True))
+                                 friction=opts.friction)
         dist = None
         if disturbance == "force":
             dist = SinusoidalForce(amplitude=float(disturbance_amplitude),
@@ -294,7 +244,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
 
         with resources.as_file(resources.files("tt_envs") / "assets" / "planar.xml") as path:
             model = mujoco.MjModel.from_xml_path(str(path))
-        model.opt.timestep = physics_dt
+        model.opt.timestep = opts.physics_dt
         self._place_visuals(model, surf)
         q_start = self.arm.ik(WALL_X, Y0, self.hand_angle, elbow_up=True)
         tool_body = model.body("link3").id
@@ -304,14 +254,9 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
             model=model, delta=delta, law=law, nominal_gains=nominal, action_gains=self.action_gains,
             trajectory=traj, desired_force=desired_force * np.array([1.0, 0.0, 0.0]), surface=surf,
             contact=contact, tool_body=tool_body, disturbance=dist, disturbance_body=tool_body,
-            q_start=q_start, episode_length=episode_length, agent_dt=agent_dt, gain_decades=gain_decades,
-            position_weight=position_weight, force_weight=force_weight, position_scale=position_scale,
-            force_scale=desired_force if force_scale is None else force_scale,
-            divergence_penalty=divergence_penalty, max_joint_speed=max_joint_speed, render_mode=render_mode,
-            action_mode=action_mode, residual_scale=residual_scale, randomize=randomize, force_limit=force_limit,
-            safety_penalty=safety_penalty, offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,
+            q_start=q_start, options=opts, offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,
             camera={"lookat": np.array([0.45, 0.0, 0.0]), "distance": 2.2, "azimuth": 90.0, "elevation": -90.0},
-            compiled=(_sense_kernel, _pose_error_kernel, _task_wrench_kernel) if inner_loop == "compiled" else None,
+            compiled=None if opts.inner_loop == "python" else (_sense_kernel, _pose_error_kernel, _task_wrench_kernel),
         )
 
     @staticmethod

@@ -198,30 +198,11 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     | keyword | default | meaning |
     |---|---|---|
     | controller | ``"target_tracking"`` | also ``"hybrid"``, ``"position"`` (HC, S = I), ``"force"`` (HC, S = 0) |
-    | gains | ``None`` | dict overriding nominal gains (names as in ``NOMINAL_GAINS``) |
-    | desired_force | 10.0 | N along the wall's inward normal (+x) |
     | trajectory_amplitude | 0.1 | m (A), 0 to 0.2; the z stroke is 2A upward |
     | trajectory_period | 8.0 | s (T) |
     | hold_after | 12.0 | s; z is held from then on |
     | wall_stiffness | 1.0e4 | N/m |
     | wall_damping | 30.0 | N s/m |
-    | friction | 0.0 | Coulomb coefficient |
-    | episode_length | 15.0 | s |
-    | physics_dt | 0.001 | s |
-    | agent_dt | 0.02 | s, a whole multiple of ``physics_dt``; ``episode_length`` gives one decision per episode |
-    | action_mode | ``"gains"`` | also ``"residual"``, ``"torque"`` (see Action Space) |
-    | gain_decades | 1.0 | decades of gain per unit action |
-    | residual_scale | ``None`` | N m (N) per unit residual action; ``None``: 0.1 x each motor's torque limit |
-    | randomize | ``False`` | ``True`` (default ranges) or a dict of ranges (see Randomisation) |
-    | position_weight, force_weight | 1.0, 1.0 | reward weights |
-    | position_scale | 0.01 | m (and rad) that count as one unit of position error |
-    | force_scale | ``None`` | N that count as one unit of force error; ``None``: ``desired_force`` |
-    | divergence_penalty | 100.0 | reward of the step on which the simulation diverged |
-    | force_limit | ``None`` | N of contact force that ends the episode; ``None``: 5 x ``desired_force`` |
-    | safety_penalty | 100.0 | subtracted from the reward of the step that exceeded ``force_limit`` |
-    | max_joint_speed | 100.0 | rad/s above which the simulation counts as diverged |
-    | render_mode | ``None`` | ``"human"`` or ``"rgb_array"`` |
-    | inner_loop | ``"compiled"`` | ``"compiled"`` (numba, envs/compiled.py) or ``"python"`` (the reference loop) |
     """
 
     axis_names = ("x", "y", "z", "rx", "ry", "rz")
@@ -229,40 +210,16 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     def __init__(
         self,
         controller: str = "target_tracking",
-        gains: dict[str, float] | None = None,
-        desired_force: float = 10.0,
         trajectory_amplitude: float = 0.1,
         trajectory_period: float = 8.0,
         hold_after: float = 12.0,
         wall_stiffness: float = 1.0e4,
         wall_damping: float = 30.0,
-        friction: float = 0.0,
-        episode_length: float = 15.0,
-        physics_dt: float = 0.001,
-        agent_dt: float = 0.02,
-        action_mode: str = "gains",
-        gain_decades: float = 1.0,
-        residual_scale: float | None = None,
-        randomize: bool | dict[str, Any] = False,
-        position_weight: float = 1.0,
-        force_weight: float = 1.0,
-        position_scale: float = 0.01,
-        force_scale: float | None = None,
-        divergence_penalty: float = 100.0,
-        force_limit: float | None = None,
-        safety_penalty: float = 100.0,
-        max_joint_speed: float = 100.0,
-        render_mode: str | None = None,
-        inner_loop: str = "compiled",
-        **unknown: Any,
+        **options: Any,
     ):
-        self._accept_keywords(locals(), unknown)
+        opts = self._accept_keywords(locals(), options)
         check_choice("controller", controller, list(SELECTIONS))
-        check_choice("inner_loop", inner_loop, ["compiled", "python"])
-        desired_force = check_positive("desired_force", desired_force)
-        physics_dt = check_positive("physics_dt", physics_dt)
-        if physics_dt > 0.005:
-            raise ValueError(f"physics_dt={physics_dt!r} is too coarse for the 1 kHz inner loop; use <= 0.005 s")
+        desired_force = opts.desired_force
         amplitude = check_positive("trajectory_amplitude", trajectory_amplitude, allow_zero=True)
         if amplitude > 0.2:
             raise ValueError(f"trajectory_amplitude={trajectory_amplitude!r} must be <= 0.2 m (the stroke is 2 A; "
@@ -272,14 +229,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         self.controller = controller
         delta = np.array(SELECTIONS[controller])
 
-        nominal = dict(NOMINAL_GAINS[controller])
-        if gains is not None:
-            if not isinstance(gains, dict):
-                raise ValueError(f"gains={gains!r} must be a dict of gain name -> value")
-            bad = set(gains) - set(nominal)
-            if bad:
-                raise ValueError(f"unknown gain(s) {sorted(bad)}; allowed: {sorted(nominal)}")
-            nominal.update({k: float(v) for k, v in gains.items()})
+        nominal = self._merged_gains(NOMINAL_GAINS[controller], opts.gains)
         if controller == "target_tracking":
             law = TargetTrackingSerial(delta, nominal, windup_limit=5.0 * desired_force,
                                        axis_weights=TT_AXIS_WEIGHTS)
@@ -297,11 +247,11 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         surf = Plane(np.array([self.wall_x, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
         contact = PenaltyContact(stiffness=check_positive("wall_stiffness", wall_stiffness),
                                  damping=check_positive("wall_damping", wall_damping, allow_zero=True),
-                                 friction=check_positive("friction", friction, allow_zero=True))
+                                 friction=opts.friction)
 
         with resources.as_file(resources.files("tt_envs") / "assets" / "puma.xml") as path:
             model = mujoco.MjModel.from_xml_path(str(path))
-        model.opt.timestep = physics_dt
+        model.opt.timestep = opts.physics_dt
         model.geom_pos[model.geom("wall").id] = (self.wall_x + 0.01, x_start[1], x_start[2] + amplitude)
         tool_body = model.body("link6").id
         self._tool_site = model.site("tool").id
@@ -310,16 +260,11 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
             model=model, delta=delta, law=law, nominal_gains=nominal, action_gains=self.action_gains,
             trajectory=traj, desired_force=desired_force * np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]), surface=surf,
             contact=contact, tool_body=tool_body, disturbance=None, disturbance_body=tool_body,
-            q_start=q_start, episode_length=episode_length, agent_dt=agent_dt, gain_decades=gain_decades,
-            position_weight=position_weight, force_weight=force_weight, position_scale=position_scale,
-            force_scale=desired_force if force_scale is None else force_scale,
-            divergence_penalty=divergence_penalty, max_joint_speed=max_joint_speed, render_mode=render_mode,
-            action_mode=action_mode, residual_scale=residual_scale, randomize=randomize, force_limit=force_limit,
-            safety_penalty=safety_penalty, offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,
+            q_start=q_start, options=opts, offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,
             camera={"lookat": np.array([0.3, 0.25, -0.35]), "distance": 2.0, "azimuth": 60.0, "elevation": -20.0},
         )
         self._bind_buffers()
-        if inner_loop == "compiled":
+        if opts.inner_loop == "compiled":
             self._compiled_hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel)
 
     def _robot_record(self) -> tuple:

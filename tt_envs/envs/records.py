@@ -50,6 +50,12 @@ class Batch:
         self.size, self.index = size, index
         self.arrays: dict[str, np.ndarray] = {}
 
+    def row(self, index: int) -> Batch:
+        """The allocator of env ``index`` in the same batch (its buffers are rows of the same arrays)."""
+        other = Batch(self.size, index)
+        other.arrays = self.arrays
+        return other
+
     def zeros(self, name: str, shape: tuple[int, ...] | int, dtype: Any = np.float64) -> np.ndarray:
         """This env's row of a new (or the batch's shared) ``(size, *shape)`` buffer ``name``."""
         shape = (shape,) if isinstance(shape, int) else tuple(shape)

@@ -207,37 +207,20 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     | keyword | default | meaning |
     |---|---|---|
     | controller | ``"target_tracking"`` | also ``"hybrid"`` (HC, ``J = (J^-1)^-1``), ``"position"`` (HC, S = I) |
-    | gains | ``None`` | dict overriding nominal gains (names as in ``NOMINAL_GAINS``) |
     | pose_source | ``"simulator"`` | ``"simulator"`` or ``"fk"`` (numerical FK on the simulated leg lengths) |
     | gravity | ``False`` | simulate gravity and add leg-space gravity compensation |
-    | desired_force | 10.0 | N, upward on the plane |
     | trajectory_amplitude | 0.2 | m (A); 0 holds x at 0 |
     | trajectory_period | 8.0 | s (T); the paper's ``pi t / 4`` |
     | plane_stiffness | 100.0 | N/m, the paper's law |
     | plane_damping | 5.0 | N s/m, see the README: the paper's law has none, but then nothing damps z |
-    | friction | 0.0 | Coulomb coefficient (the paper: frictionless) |
     | fk_tolerance | 1e-12 | m, FK stops when every leg-length residual is below it |
     | fk_max_iterations | 20 | Newton iterations per FK solve at most |
     | steady_from | 2.0 | s, start of the steady-state window of the episode metrics |
-    | episode_length | 12.0 | s |
-    | physics_dt | 0.001 | s |
-    | agent_dt | 0.02 | s, a whole multiple of ``physics_dt`` |
-    | action_mode | ``"gains"`` | also ``"residual"``, ``"torque"`` (see Action Space) |
-    | gain_decades | 1.0 | decades of gain per unit action |
-    | residual_scale | ``None`` | N m (N) per unit residual action; ``None``: 0.1 x each motor's torque limit |
-    | randomize | ``False`` | ``True`` (default ranges) or a dict of ranges (see Randomisation) |
-    | position_weight, force_weight | 1.0, 1.0 | reward weights |
-    | position_scale | 0.01 | m (and rad) that count as one unit of position error |
-    | force_scale | ``None`` | N that count as one unit of force error; ``None``: ``desired_force`` |
-    | divergence_penalty | 100.0 | reward of the step on which the simulation diverged |
-    | force_limit | ``None`` | N of contact force that ends the episode; ``None``: 5 x ``desired_force`` |
-    | safety_penalty | 100.0 | subtracted from the reward of the step that exceeded ``force_limit`` |
-    | max_joint_speed | 100.0 | m/s or rad/s above which the simulation counts as diverged |
-    | render_mode | ``None`` | ``"human"`` or ``"rgb_array"`` |
-    | inner_loop | ``"compiled"`` | ``"compiled"`` (numba, envs/compiled.py) or ``"python"`` (the reference loop) |
     """
 
     axis_names = ("x", "y", "z", "rx", "ry", "rz")
+    shared_defaults = {"episode_length": 12.0}
+    max_physics_dt = (0.002, "too coarse for the closed-chain constraints (solref 4 ms needs at least 2 steps)")
     # The camera looks down on the plane: draw the markers just above it and the force as the push
     # on the plane (upward), where the platform does not hide them.
     marker_offset = np.array([0.0, 0.0, 0.03])
@@ -246,54 +229,29 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     def __init__(
         self,
         controller: str = "target_tracking",
-        gains: dict[str, float] | None = None,
         pose_source: str = "simulator",
         gravity: bool = False,
-        desired_force: float = 10.0,
         trajectory_amplitude: float = 0.2,
         trajectory_period: float = 8.0,
         plane_stiffness: float = 100.0,
         plane_damping: float = 5.0,
-        friction: float = 0.0,
         fk_tolerance: float = 1e-12,
         fk_max_iterations: int = 20,
         steady_from: float = 2.0,
-        episode_length: float = 12.0,
-        physics_dt: float = 0.001,
-        agent_dt: float = 0.02,
-        action_mode: str = "gains",
-        gain_decades: float = 1.0,
-        residual_scale: float | None = None,
-        randomize: bool | dict[str, Any] = False,
-        position_weight: float = 1.0,
-        force_weight: float = 1.0,
-        position_scale: float = 0.01,
-        force_scale: float | None = None,
-        divergence_penalty: float = 100.0,
-        force_limit: float | None = None,
-        safety_penalty: float = 100.0,
-        max_joint_speed: float = 100.0,
-        render_mode: str | None = None,
-        inner_loop: str = "compiled",
-        **unknown: Any,
+        **options: Any,
     ):
-        self._accept_keywords(locals(), unknown)
+        opts = self._accept_keywords(locals(), options)
         if controller == "force":
             raise ValueError(FORCE_REJECTED.format(allowed=list(SELECTIONS)))
         check_choice("controller", controller, list(SELECTIONS))
         check_choice("pose_source", pose_source, ["simulator", "fk"])
-        check_choice("inner_loop", inner_loop, ["compiled", "python"])
         if not isinstance(gravity, (bool, np.bool_)):
             raise ValueError(f"gravity={gravity!r} must be True or False")
-        desired_force = check_positive("desired_force", desired_force)
+        desired_force = opts.desired_force
         amplitude = check_positive("trajectory_amplitude", trajectory_amplitude, allow_zero=True)
         if amplitude > 0.3:
             raise ValueError(f"trajectory_amplitude={trajectory_amplitude!r} m leaves the well-conditioned "
                              "workspace (x up to 2A); use <= 0.3")
-        physics_dt = check_positive("physics_dt", physics_dt)
-        if physics_dt > 0.002:
-            raise ValueError(f"physics_dt={physics_dt!r} is too coarse for the closed-chain constraints "
-                             "(solref 4 ms needs at least 2 steps); use <= 0.002 s")
         self.steady_from = check_positive("steady_from", steady_from, allow_zero=True)
 
         self.platform = StewartPlatform(platform_mass=PLATFORM_MASS, legs=LEG_MASSES)
@@ -304,14 +262,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         self.gravity = bool(gravity)
         delta = np.array(SELECTIONS[controller])
 
-        nominal = dict(NOMINAL_GAINS[controller])
-        if gains is not None:
-            if not isinstance(gains, dict):
-                raise ValueError(f"gains={gains!r} must be a dict of gain name -> value")
-            bad = set(gains) - set(nominal)
-            if bad:
-                raise ValueError(f"unknown gain(s) {sorted(bad)}; allowed: {sorted(nominal)}")
-            nominal.update({k: float(v) for k, v in gains.items()})
+        nominal = self._merged_gains(NOMINAL_GAINS[controller], opts.gains)
         if controller == "target_tracking":
             law = TargetTrackingParallel(delta, nominal, windup_limit=WINDUP_LIMIT)
         else:
@@ -326,11 +277,11 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         surf = Plane(np.array([0.0, 0.0, PLANE_Z]), np.array([0.0, 0.0, 1.0]))
         contact = PenaltyContact(stiffness=check_positive("plane_stiffness", plane_stiffness),
                                  damping=check_positive("plane_damping", plane_damping, allow_zero=True),
-                                 friction=check_positive("friction", friction, allow_zero=True))
+                                 friction=opts.friction)
 
         with resources.as_file(resources.files("tt_envs") / "assets" / "stewart.xml") as path:
             model = mujoco.MjModel.from_xml_path(str(path))
-        model.opt.timestep = physics_dt
+        model.opt.timestep = opts.physics_dt
         model.opt.gravity[:] = (0.0, 0.0, -GRAVITY if self.gravity else 0.0)
         self._gravity_vec = np.array(model.opt.gravity)
         self._platform_body = model.body("platform").id
@@ -345,7 +296,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         self._B = np.zeros((3, 3))
         self._work = np.zeros((6, 6))
         self._dang = np.zeros(3)
-        n_steps = int(round(check_positive("episode_length", episode_length) / physics_dt))
+        n_steps = int(round(opts.episode_length / opts.physics_dt))
         self._fk_iters = np.zeros(max(n_steps, 1), dtype=np.int64)
         self._fk_res = np.zeros(max(n_steps, 1))
         self._leg_err_max = 0.0
@@ -354,16 +305,11 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
             model=model, delta=delta, law=law, nominal_gains=nominal, action_gains=self.action_gains,
             trajectory=traj, desired_force=desired_force * np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
             surface=surf, contact=contact, tool_body=self._platform_body, disturbance=None,
-            disturbance_body=self._platform_body, q_start=model.qpos0.copy(), episode_length=episode_length,
-            agent_dt=agent_dt, gain_decades=gain_decades, position_weight=position_weight,
-            force_weight=force_weight, position_scale=position_scale,
-            force_scale=desired_force if force_scale is None else force_scale,
-            divergence_penalty=divergence_penalty, max_joint_speed=max_joint_speed, render_mode=render_mode,
-            action_mode=action_mode, residual_scale=residual_scale, randomize=randomize, force_limit=force_limit,
-            safety_penalty=safety_penalty, offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,
+            disturbance_body=self._platform_body, q_start=model.qpos0.copy(), options=opts,
+            offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,
             camera={"lookat": np.array([0.1, 0.0, 0.6]), "distance": 3.6, "azimuth": 120.0, "elevation": -20.0},
         )
-        if inner_loop == "compiled":
+        if opts.inner_loop == "compiled":
             self._compiled_hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel)
 
     def _robot_record(self) -> tuple:

@@ -1,0 +1,130 @@
+"""The keywords every env shares, declared once: name, default, meaning and check.
+
+A robot's ``__init__`` names only its own keywords and takes the shared ones as ``**options``;
+:meth:`TargetTrackEnv._accept_keywords` resolves them into one :class:`SharedOptions` (the robot's
+defaults applied, every value checked, unknown keywords refused) and records all keywords for
+pickling. Each env's docstring gets the shared rows of its ``## Arguments`` table from here
+(:func:`argument_rows`), with that robot's defaults, so the table stays equal to the code (a test
+holds it so).
+
+A new shared keyword is one field here (with its ``doc`` and check) and its use in the base class.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import MISSING, dataclass, field, fields, replace
+from typing import Any
+
+#: ``action_mode`` values: what the action drives (see the robots' Action Space sections).
+ACTION_MODES = ("gains", "residual", "torque")
+INNER_LOOPS = ("compiled", "python")
+RENDER_MODES = ("human", "rgb_array")
+
+
+def _opt(default: Any, doc: str, shown: str | None = None) -> Any:
+    """A field with its docstring-table text (``shown`` overrides how the default is printed)."""
+    return field(default=default, metadata={"doc": doc, "shown": shown})
+
+
+@dataclass(frozen=True)
+class SharedOptions:
+    """Keywords with one meaning on every robot (defaults: the robot may override them)."""
+
+    gains: dict[str, float] | None = _opt(None, "dict overriding nominal gains (names as in ``NOMINAL_GAINS``)")
+    desired_force: float = _opt(10.0, "N along the surface's inward normal")
+    friction: float = _opt(0.0, "Coulomb coefficient")
+    episode_length: float = _opt(15.0, "s")
+    physics_dt: float = _opt(0.001, "s")
+    agent_dt: float = _opt(0.02, "s, a whole multiple of ``physics_dt``; ``episode_length`` gives one decision "
+                                 "per episode")
+    action_mode: str = _opt("gains", 'also ``"residual"``, ``"torque"`` (see Action Space)')
+    gain_decades: float = _opt(1.0, "decades of gain per unit action")
+    residual_scale: float | None = _opt(None, "N m (N) per unit residual action; ``None``: 0.1 x each motor's "
+                                              "torque limit")
+    randomize: bool | dict[str, Any] = _opt(False, "``True`` (default ranges) or a dict of ranges (see "
+                                                   "Randomisation)")
+    position_weight: float = _opt(1.0, "reward weight of the position error")
+    force_weight: float = _opt(1.0, "reward weight of the force error")
+    position_scale: float = _opt(0.01, "m (and rad) that count as one unit of position error")
+    force_scale: float | None = _opt(None, "N that count as one unit of force error; ``None``: ``desired_force``")
+    divergence_penalty: float = _opt(100.0, "reward of the step on which the simulation diverged")
+    force_limit: float | None = _opt(None, "N of contact force that ends the episode; ``None``: 5 x "
+                                           "``desired_force``")
+    safety_penalty: float = _opt(100.0, "subtracted from the reward of the step that exceeded ``force_limit``")
+    max_joint_speed: float = _opt(100.0, "rad/s (m/s) above which the simulation counts as diverged")
+    render_mode: str | None = _opt(None, '``"human"`` or ``"rgb_array"``')
+    inner_loop: str = _opt("compiled", '``"compiled"`` (numba, envs/compiled.py) or ``"python"`` (the '
+                                       'reference loop)')
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def resolve(cls, given: Mapping[str, Any], defaults: Mapping[str, Any] | None = None) -> SharedOptions:
+        """The options from the keywords ``given`` (shared ones only) over the robot's ``defaults``,
+        each checked; a ValueError names the keyword, the value and what is allowed."""
+        opts = replace(cls(), **dict(defaults or {}))
+        opts = replace(opts, **dict(given))
+        opts._check()
+        return opts
+
+    def _check(self) -> None:
+        _choice("action_mode", self.action_mode, ACTION_MODES)
+        _choice("inner_loop", self.inner_loop, INNER_LOOPS)
+        if self.render_mode is not None:
+            _choice("render_mode", self.render_mode, RENDER_MODES)
+        if self.gains is not None and not isinstance(self.gains, Mapping):
+            raise ValueError(f"gains={self.gains!r} must be a dict of gain name -> value")
+        if not isinstance(self.randomize, (bool, Mapping)):
+            raise ValueError(f"randomize={self.randomize!r} must be False, True or a dict name -> [lo, hi]")
+        for name in ("desired_force", "episode_length", "physics_dt", "agent_dt", "gain_decades",
+                     "position_scale", "max_joint_speed"):
+            positive(name, getattr(self, name))
+        for name in ("friction", "position_weight", "force_weight", "divergence_penalty", "safety_penalty"):
+            positive(name, getattr(self, name), allow_zero=True)
+        for name in ("force_scale", "force_limit"):
+            if getattr(self, name) is not None:
+                positive(name, getattr(self, name))
+
+
+def positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+    """``value`` as a float if it is a real number (not a bool or a string), finite and > 0 (or
+    >= 0); otherwise a ValueError naming the keyword."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) and not _is_numpy_real(value):
+        raise ValueError(f"{name}={value!r} must be a number")
+    v = float(value)
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        raise ValueError(f"{name}={value!r} must be finite and {'>= 0' if allow_zero else '> 0'}")
+    return v
+
+
+def _is_numpy_real(value: Any) -> bool:
+    import numpy as np
+
+    return isinstance(value, (np.integer, np.floating))
+
+
+def _choice(name: str, value: Any, allowed: tuple[Any, ...]) -> None:
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{name}={value!r} is not allowed; choose one of {list(allowed)}")
+
+
+def _shown(value: Any) -> str:
+    if isinstance(value, str):
+        return f'``"{value}"``'
+    if value is None or isinstance(value, bool):
+        return f"``{value}``"
+    return repr(value)
+
+
+def argument_rows(defaults: Mapping[str, Any] | None = None, indent: str = "    ") -> str:
+    """The shared keywords' rows of an ``## Arguments`` table, with the robot's ``defaults``."""
+    defaults = dict(defaults or {})
+    rows = []
+    for f in fields(SharedOptions):
+        default = defaults.get(f.name, f.default if f.default is not MISSING else None)
+        rows.append(f"{indent}| {f.name} | {f.metadata['shown'] or _shown(default)} | {f.metadata['doc']} |")
+    return "\n".join(rows) + "\n"

@@ -1,0 +1,43 @@
+"""The robots of the package, listed once: the env ids registered with Gymnasium, the robot names the
+held-out sets, gains files and configs use, and the env classes. The package and the tests iterate
+over :data:`ROBOTS`; a new robot is one entry here (plus its env module and assets)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import import_module
+
+
+@dataclass(frozen=True)
+class Robot:
+    """One robot: ``name`` (``configs/heldout/NAME.yaml``, ``heldout-NAME``), its Gymnasium id and
+    the ``module:Class`` entry point of its env."""
+
+    name: str
+    env_id: str
+    entry_point: str
+
+    def env_class(self) -> type:
+        module, cls = self.entry_point.split(":")
+        return getattr(import_module(module), cls)
+
+
+ROBOTS: tuple[Robot, ...] = (
+    Robot("planar", "TargetTrack-Planar-v0", "tt_envs.envs.planar:PlanarWallEnv"),
+    Robot("puma", "TargetTrack-PUMA-v0", "tt_envs.envs.puma:PumaWallEnv"),
+    Robot("stewart", "TargetTrack-Stewart-v0", "tt_envs.envs.stewart:StewartPlaneEnv"),
+)
+
+#: Gymnasium id -> entry point.
+ENV_IDS: dict[str, str] = {r.env_id: r.entry_point for r in ROBOTS}
+#: Robot name -> Gymnasium id.
+ROBOT_ENV_IDS: dict[str, str] = {r.name: r.env_id for r in ROBOTS}
+
+
+def robot(name_or_env_id: str) -> Robot:
+    """The robot with this name or env id; a ValueError naming the allowed ones otherwise."""
+    for r in ROBOTS:
+        if name_or_env_id in (r.name, r.env_id):
+            return r
+    raise ValueError(f"no robot {name_or_env_id!r}; robots: {[r.name for r in ROBOTS]}, "
+                     f"env ids: {[r.env_id for r in ROBOTS]}")
