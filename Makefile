@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test eval lint clean
+.PHONY: setup test wheel-check eval lint clean
 
 setup: $(STAMP)
 
@@ -19,6 +19,12 @@ $(STAMP): pyproject.toml
 test: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m pytest
+	$(MAKE) --no-print-directory wheel-check
+
+# The wheel, installed into a fresh virtualenv outside the repository (base dependencies only), runs
+# tt-eval --suite puma and loads the held-out sets from there (scripts/check_wheel.sh; about a minute).
+wheel-check: $(STAMP)
+	PY=$(PY) PYTHON=$(PYTHON) scripts/check_wheel.sh
 
 eval: $(STAMP)
 	$(VENV)/bin/tt-eval --suite all --out results

@@ -331,8 +331,13 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
 
 
 def load_config(path: str | Path, overrides: Sequence[str] = (), *, check_env: bool = True) -> dict[str, Any]:
-    """Read ``path``, apply ``dotted.key=value`` overrides, validate; raises :class:`ConfigError`."""
-    raw = read_yaml(path)
+    """Read ``path``, apply ``dotted.key=value`` overrides, validate; raises :class:`ConfigError`.
+
+    A ``configs/...`` path that does not exist from the working directory reads the shipped file
+    (:func:`tt_envs.resources.user_path`), so ``--config configs/train/puma_gains.yaml`` works anywhere."""
+    from tt_envs.resources import user_path
+
+    raw = read_yaml(user_path(path))
     raw = apply_overrides(raw, overrides)
     try:
         return validate(raw, check_env=check_env)

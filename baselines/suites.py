@@ -16,8 +16,11 @@ from typing import Any
 
 import yaml
 
-#: The repository's configs/ (editable installs); ``tt-eval --config-dir`` overrides it.
-DEFAULT_CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+from tt_envs.resources import config_dir
+
+#: The shipped configs (the repository's configs/, installed as package data); ``tt-eval --config-dir``
+#: overrides it.
+DEFAULT_CONFIG_DIR = config_dir()
 SOURCES = ("paper", "reconstructed", "defined")
 
 

@@ -39,6 +39,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from tt_envs.resources import config_dir
+
 #: Scenario parameter names in draw order, with their unit.
 PARAMETERS: dict[str, str] = {
     "stiffness": "N/m", "damping": "N s/m", "friction": "-", "sensor_noise": "N", "sensor_bias": "N",
@@ -145,8 +147,8 @@ def draw(rng: np.random.Generator, ranges: Mapping[str, tuple[float, float]],
 
 
 # ------------------------------------------------------------------ held-out sets
-#: The repository's held-out scenario files (editable installs).
-HELDOUT_DIR = Path(__file__).resolve().parents[1] / "configs" / "heldout"
+#: The shipped held-out scenario files (the repository's configs/heldout/, installed as package data).
+HELDOUT_DIR = config_dir() / "heldout"
 ROBOT_ENV_IDS = {"planar": "TargetTrack-Planar-v0", "puma": "TargetTrack-PUMA-v0",
                  "stewart": "TargetTrack-Stewart-v0"}
 
@@ -172,7 +174,8 @@ def load_heldout(robot_or_path: str | Path) -> HeldoutSet:
     if str(robot_or_path) in ROBOT_ENV_IDS:
         path = HELDOUT_DIR / f"{robot_or_path}.yaml"
     if not path.is_file():
-        raise ScenarioError(f"no held-out set {robot_or_path!r}: robots {list(ROBOT_ENV_IDS)} or a YAML file path")
+        raise ScenarioError(f"no held-out set {robot_or_path!r}: {path} does not exist; give a robot "
+                            f"{list(ROBOT_ENV_IDS)} (the shipped sets in {HELDOUT_DIR}) or a YAML file path")
     try:
         doc = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
