@@ -34,7 +34,7 @@ def test_gains_file_equals_the_env_nominal_gains():
     assert data["env_id"] == "TargetTrack-PUMA-v0"
     for law in ("hybrid", "target_tracking"):
         assert {k: float(v) for k, v in data[law].items()} == NOMINAL_GAINS[law]
-    # The paper's own check (DESIGN.md section 3): HC's force-loop gains are TT's.
+    # The paper's own check (docs/design.md, Control laws): HC's force-loop gains are TT's.
     hc, tt = NOMINAL_GAINS["hybrid"], NOMINAL_GAINS["target_tracking"]
     assert hc["kp"] * hc["c1"] == pytest.approx(tt["kp"], rel=3e-3)  # 100.2
     assert hc["ki"] * hc["c2"] == pytest.approx(tt["ki"], rel=3e-3)  # 0.999

@@ -1,4 +1,4 @@
-"""Error functions of the paper and episode summaries (DESIGN.md section 5).
+"""Error functions of the paper and episode summaries (docs/design.md, Metrics, reward and cost).
 
 Inputs are the per-physics-step errors an environment logs: ``X_e`` and ``F_e`` of shape
 ``(n_steps, n_task)`` and the selection mask ``delta``. The paper's error function is "the sum of

@@ -1,4 +1,4 @@
-# The paper's PUMA gains (the captions of Figs. 6 and 7; DESIGN.md section 3). The environment's
+# The paper's PUMA gains (the captions of Figs. 6 and 7; docs/design.md, Control laws). The environment's
 # nominal gains are the constants tt_envs.envs.puma.NOMINAL_GAINS; tests/test_puma_env.py keeps this
 # file and them equal. Names are the control laws' (tt_envs.control.laws):
 #   hybrid (Eq. 4): kp, kd, ki act on the joint-space position loop J^-1 S X_e (N m/rad, N m s/rad,

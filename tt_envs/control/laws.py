@@ -1,4 +1,4 @@
-"""Control laws of the paper, restated with one convention (DESIGN.md section 3).
+"""Control laws of the paper, restated with one convention (docs/design.md, Control laws).
 
 Nomenclature, used throughout the package:
 
@@ -187,7 +187,7 @@ class HybridControl(_Law):
 
 
 class TargetTrackingSerial(_Law):
-    """Target tracking for a serial arm, paper Eq. 5 (DESIGN.md reading)::
+    """Target tracking for a serial arm, paper Eq. 5 (as docs/design.md, Control laws, reads it)::
 
         tau = g + J^T [(I-S) F_d + S (c1 X_e + c2 V_e)]
                 + J^T (I-S) [Kp F_e + Ki ∫F_e dt + Kd dF_e/dt]

@@ -1,4 +1,4 @@
-"""Surfaces and the penalty contact law (DESIGN.md section 4).
+"""Surfaces and the penalty contact law (docs/design.md, Contact model).
 
 A surface is described in world coordinates by a signed penetration function ``phi(p)`` (positive
 inside the material) along an inward normal ``n``: the direction the tool pushes. The contact law is
