@@ -38,8 +38,9 @@ step "build"
 echo "wheel-check: installing $(basename "$WHEEL") into a fresh virtualenv ($TMP/venv)"
 "$PYTHON" -m venv "$TMP/venv"
 VPY=$TMP/venv/bin/python
-# pip's own output (this machine's index configuration warns on every package) only on failure.
-"$VPY" -m pip install --quiet "$WHEEL" >"$TMP/pip.log" 2>&1 || { cat "$TMP/pip.log" >&2; fail "pip install failed"; }
+# pip's own output (this machine's index configuration warns on every package) only on failure;
+# --no-compile halves the install (no .pyc for all of numpy, matplotlib, ...; imports compile theirs).
+"$VPY" -m pip install --quiet --no-compile "$WHEEL" >"$TMP/pip.log" 2>&1 || { cat "$TMP/pip.log" >&2; fail "pip install failed"; }
 step "install"
 
 mkdir -p "$TMP/run"
