@@ -20,13 +20,15 @@ cleanup() { if [ "${KEEP:-0}" = 1 ]; then echo "wheel-check: kept $TMP"; else rm
 trap cleanup EXIT
 case "$TMP" in "$REPO"/*) echo "wheel-check: TMPDIR must be outside the repository ($TMP)" >&2; exit 1;; esac
 
-start=$EPOCHREALTIME
+now() { "$PY" -c 'import time; print(f"{time.time():.3f}")'; }  # portable (no GNU date, no bash 5)
+start=$(now)
 lap=$start
 timings=()
 step() {  # step LABEL: record the seconds since the last step
-    local now=$EPOCHREALTIME
-    timings+=("$(awk -v a="$lap" -v b="$now" -v l="$1" 'BEGIN { printf "%s %.1f s", l, b - a }')")
-    lap=$now
+    local t
+    t=$(now)
+    timings+=("$(awk -v a="$lap" -v b="$t" -v l="$1" 'BEGIN { printf "%s %.1f s", l, b - a }')")
+    lap=$t
 }
 fail() { echo "wheel-check: $*" >&2; exit 1; }
 
@@ -111,5 +113,5 @@ print(f"wheel-check: puma suite and {len(rows)} held-out episodes equal results/
 EOF
 
 step "compare"
-total=$(awk -v a="$start" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.1f", b - a }')
+total=$(awk -v a="$start" -v b="$(now)" 'BEGIN { printf "%.1f", b - a }')
 echo "wheel-check: passed in $total s ($(IFS=,; echo "${timings[*]}" | sed 's/,/, /g'))"
