@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test wheel-check eval lint clean
+.PHONY: setup test eval lint clean
 
 setup: $(STAMP)
 
@@ -23,6 +23,7 @@ test: $(STAMP)
 
 # The wheel, installed into a fresh virtualenv outside the repository (base dependencies only), runs
 # tt-eval --suite puma and loads the held-out sets from there (scripts/check_wheel.sh; about a minute).
+.PHONY: wheel-check
 wheel-check: $(STAMP)
 	PY=$(PY) PYTHON=$(PYTHON) scripts/check_wheel.sh
 

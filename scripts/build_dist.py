@@ -14,6 +14,8 @@ tests/test_packaging.py.
 from __future__ import annotations
 
 import argparse
+import ast
+import re
 import shutil
 import subprocess
 import sys
@@ -38,10 +40,42 @@ def source_files(repo: Path = REPO) -> list[Path]:
     return [n for n in names if (repo / n).is_file()]  # tracked files deleted in the work tree are skipped
 
 
+def build_requirements(repo: Path = REPO) -> list[str]:
+    """``[build-system] requires`` of pyproject.toml."""
+    text = (repo / "pyproject.toml").read_text()
+    try:
+        import tomllib  # Python 3.11+
+    except ImportError:  # 3.10: the one line we need
+        match = re.search(r"^\[build-system\][^\[]*?^requires\s*=\s*(\[.*?\])", text, re.M | re.S)
+        return list(ast.literal_eval(match.group(1))) if match else []
+    return list(tomllib.loads(text).get("build-system", {}).get("requires", []))
+
+
+def _can_build(python: str) -> bool:
+    """Whether ``python`` has a setuptools that builds this project without the ``wheel`` package (70.1+)."""
+    code = ("import re, setuptools; v = tuple(int(x) for x in re.findall(r'\\d+', setuptools.__version__)[:2]); "
+            "raise SystemExit(v < (70, 1))")
+    return subprocess.run([python, "-c", code], capture_output=True).returncode == 0
+
+
+def _builder(python: str, tmp: Path) -> str:
+    """An interpreter with the build requirements: ``python`` if it has them (a dev venv), else a
+    throw-away venv with them installed (as ``python -m build`` would make; Python 3.12+ venvs have
+    no setuptools)."""
+    if _can_build(python):
+        return python
+    env = tmp / "build-env"
+    subprocess.run([python, "-m", "venv", str(env)], check=True, capture_output=True)
+    exe = str(env / ("Scripts" if sys.platform == "win32" else "bin") / "python")
+    subprocess.run([exe, "-m", "pip", "install", "--quiet", *build_requirements()], check=True, capture_output=True)
+    return exe
+
+
 def build(out: Path, *, isolation: bool = True, python: str = sys.executable) -> tuple[Path, Path]:
     """(sdist, wheel) written into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="tt-build-") as tmp:
+        python = _builder(python, Path(tmp))
         src = Path(tmp) / "src"
         for name in source_files():
             (src / name).parent.mkdir(parents=True, exist_ok=True)

@@ -75,12 +75,13 @@ def test_missing_config_names_the_file_and_the_folder_searched():
             resources.config_path(bad)
 
 
-def test_held_out_error_says_where_it_looked(tmp_path, monkeypatch):
-    from tt_envs.scenarios import ScenarioError, load_heldout
+def test_a_missing_shipped_held_out_set_says_where_it_looked(monkeypatch):
+    from tt_envs import scenarios
 
-    monkeypatch.chdir(tmp_path)
-    with pytest.raises(ScenarioError, match=r"no held-out set 'nope.yaml': nope.yaml does not exist"):
-        load_heldout("nope.yaml")
+    monkeypatch.setitem(scenarios.ROBOT_ENV_IDS, "nobody", "TargetTrack-Nobody-v0")
+    with pytest.raises(resources.ConfigNotFoundError, match="no shipped config 'heldout/nobody.yaml'") as exc:
+        scenarios.load_heldout("nobody")
+    assert str(resources.config_dir() / "heldout" / "nobody.yaml") in str(exc.value)
 
 
 def test_user_paths_are_relative_to_the_working_directory(tmp_path, monkeypatch):
@@ -108,7 +109,8 @@ def test_user_paths_are_relative_to_the_working_directory(tmp_path, monkeypatch)
 
 def test_sdist_and_wheel_carry_configs_assets_and_every_module(tmp_path):
     # Builds as a release would (scripts/build_dist.py: a copy of the tree, the sdist, the wheel from
-    # the unpacked sdist) without build isolation, so it is offline and takes a few seconds.
+    # the unpacked sdist), without build isolation: with the venv's setuptools if it has one that can
+    # (offline, about 2 s), else in a throw-away venv with pyproject's build requirements.
     res = subprocess.run([sys.executable, str(REPO / "scripts" / "build_dist.py"), "--out", str(tmp_path),
                           "--no-isolation"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr

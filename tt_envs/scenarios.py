@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from tt_envs.resources import config_dir
+from tt_envs.resources import config_dir, config_path
 
 #: Scenario parameter names in draw order, with their unit.
 PARAMETERS: dict[str, str] = {
@@ -172,10 +172,9 @@ def load_heldout(robot_or_path: str | Path) -> HeldoutSet:
     """The held-out set of a robot (``"planar"``, ``"puma"``, ``"stewart"``) or of a YAML file."""
     path = Path(robot_or_path)
     if str(robot_or_path) in ROBOT_ENV_IDS:
-        path = HELDOUT_DIR / f"{robot_or_path}.yaml"
+        path = config_path(f"heldout/{robot_or_path}.yaml")  # a shipped set: raises naming where it looked
     if not path.is_file():
-        raise ScenarioError(f"no held-out set {robot_or_path!r}: {path} does not exist; give a robot "
-                            f"{list(ROBOT_ENV_IDS)} (the shipped sets in {HELDOUT_DIR}) or a YAML file path")
+        raise ScenarioError(f"no held-out set {robot_or_path!r}: robots {list(ROBOT_ENV_IDS)} or a YAML file path")
     try:
         doc = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
