@@ -22,7 +22,7 @@ test: $(STAMP)
 	$(MAKE) --no-print-directory wheel-check
 
 # The wheel, installed into a fresh virtualenv outside the repository (base dependencies only), runs
-# tt-eval --suite puma and loads the held-out sets from there (scripts/check_wheel.sh; about a minute).
+# tt-eval --suite puma and loads the held-out sets from there (scripts/check_wheel.sh; 60-80 s).
 .PHONY: wheel-check
 wheel-check: $(STAMP)
 	PY=$(PY) PYTHON=$(PYTHON) scripts/check_wheel.sh
