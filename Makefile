@@ -19,6 +19,13 @@ $(STAMP): pyproject.toml
 test: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m pytest
+	$(MAKE) --no-print-directory wheel-check
+
+# The wheel, installed into a fresh virtualenv outside the repository (base dependencies only), runs
+# tt-eval --suite puma and loads the held-out sets from there (scripts/check_wheel.sh; 60-80 s).
+.PHONY: wheel-check
+wheel-check: $(STAMP)
+	PY=$(PY) PYTHON=$(PYTHON) scripts/check_wheel.sh
 
 eval: $(STAMP)
 	$(VENV)/bin/tt-eval --suite all --out results

@@ -40,6 +40,7 @@ import numpy as np
 import yaml
 
 from tt_envs.registry import ROBOT_ENV_IDS  # noqa: F401  (re-exported: robot name -> env id)
+from tt_envs.resources import config_dir, config_path
 
 #: Scenario parameter names in draw order, with their unit.
 PARAMETERS: dict[str, str] = {
@@ -147,8 +148,8 @@ def draw(rng: np.random.Generator, ranges: Mapping[str, tuple[float, float]],
 
 
 # ------------------------------------------------------------------ held-out sets
-#: The repository's held-out scenario files (editable installs).
-HELDOUT_DIR = Path(__file__).resolve().parents[1] / "configs" / "heldout"
+#: The shipped held-out scenario files (the repository's configs/heldout/, installed as package data).
+HELDOUT_DIR = config_dir() / "heldout"
 
 
 @dataclass(frozen=True)
@@ -170,7 +171,7 @@ def load_heldout(robot_or_path: str | Path) -> HeldoutSet:
     """The held-out set of a robot (``"planar"``, ``"puma"``, ``"stewart"``) or of a YAML file."""
     path = Path(robot_or_path)
     if str(robot_or_path) in ROBOT_ENV_IDS:
-        path = HELDOUT_DIR / f"{robot_or_path}.yaml"
+        path = config_path(f"heldout/{robot_or_path}.yaml")  # a shipped set: raises naming where it looked
     if not path.is_file():
         raise ScenarioError(f"no held-out set {robot_or_path!r}: robots {list(ROBOT_ENV_IDS)} or a YAML file path")
     try:
