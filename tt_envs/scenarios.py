@@ -37,7 +37,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
+
+from tt_envs import validation as val
 
 #: Scenario parameter names in draw order, with their unit.
 PARAMETERS: dict[str, str] = {
@@ -46,13 +47,39 @@ PARAMETERS: dict[str, str] = {
     "trajectory_period": "s", "desired_force": "N", "surface_offset": "m",
 }
 
-#: Physical bounds (lo, hi, lo_is_strict) every value must respect; robots tighten the trajectory's.
-_BOUNDS: dict[str, tuple[float, float, bool]] = {
-    "stiffness": (0.0, math.inf, True), "damping": (0.0, math.inf, False), "friction": (0.0, 2.0, False),
-    "sensor_noise": (0.0, math.inf, False), "sensor_bias": (-math.inf, math.inf, False),
-    "disturbance_amplitude": (0.0, math.inf, False), "disturbance_frequency": (0.0, math.inf, False),
-    "trajectory_amplitude": (0.0, math.inf, False), "trajectory_period": (0.0, math.inf, True),
-    "desired_force": (0.0, math.inf, True), "surface_offset": (-math.inf, math.inf, False),
+
+@dataclass(frozen=True)
+class Bound:
+    """The physical range of one parameter that holds on every robot, and why."""
+
+    lo: float = -math.inf
+    hi: float = math.inf
+    lo_open: bool = False
+    hi_open: bool = False
+    reason: str = ""
+
+
+#: Robot-independent bounds. The robot-dependent ones (force limit, workspace, physics step) come
+#: from :class:`ScenarioLimits`.
+BOUNDS: dict[str, Bound] = {
+    "stiffness": Bound(0.0, 1e6, lo_open=True, reason=(
+        "a penalty contact needs k > 0; above 1e6 N/m sqrt(k/m) dt of a 1 kg tool passes 1 at the 1 ms "
+        "physics step and the explicit contact law stops being integrated faithfully")),
+    "damping": Bound(0.0, 1e3, reason=(
+        "above 1e3 N s/m b dt / m of a 1 kg tool passes 1 at the 1 ms physics step: the explicit "
+        "contact damper overshoots instead of damping")),
+    "friction": Bound(0.0, 1.5, reason="Coulomb coefficients of dry contacts lie below about 1.5 (rubber on "
+                                        "concrete is about 1)"),
+    "sensor_noise": Bound(0.0),
+    "sensor_bias": Bound(),
+    "disturbance_amplitude": Bound(0.0),
+    "disturbance_frequency": Bound(0.0),
+    "trajectory_amplitude": Bound(0.0),
+    "trajectory_period": Bound(0.0, lo_open=True),
+    "desired_force": Bound(0.0, lo_open=True, reason="the tool must press on the surface"),
+    "surface_offset": Bound(-0.05, 0.05, reason=(
+        "the surface moves along its normal from where the task starts on it; the shipped ranges are "
+        "+-1 mm (arms) and +-1 cm (platform), beyond 5 cm the start is no longer a contact task")),
 }
 
 #: Default randomisation (``randomize=True``) as multiples of the env's nominal value ("rel") or as
@@ -71,38 +98,146 @@ class ScenarioError(ValueError):
     """A malformed scenario, randomisation range or held-out file; the message names the value."""
 
 
-def check_value(name: str, value: Any, max_amplitude: float = math.inf) -> float:
-    """``value`` as a float if it is allowed for parameter ``name``; otherwise raise naming both."""
-    if name not in PARAMETERS:
-        raise ScenarioError(f"unknown scenario parameter {name!r}; allowed: {list(PARAMETERS)}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ScenarioError(f"scenario {name}={value!r} must be a number") from None
-    lo, hi, strict = _BOUNDS[name]
+@dataclass(frozen=True)
+class ScenarioLimits:
+    """What an env allows beyond :data:`BOUNDS`; ``ScenarioLimits()`` (no env) checks only those.
+
+    * ``max_amplitude`` (m): the robot's workspace for the trajectory (the stroke is up to 2 A);
+    * ``force_limit`` (N): the contact force that ends an episode. The desired force must stay below
+      it, and so must the sensor's noise and bias, a disturbance along the normal, and the force of a
+      surface moved into the tool at the start (``-surface_offset * stiffness``);
+    * ``physics_dt`` (s): a disturbance must stay below the Nyquist rate ``1 / (2 physics_dt)`` of the
+      physics step, and a trajectory period above two steps (faster ones alias away);
+    * ``stroke``: the trajectory is a constant-speed stroke, whose amplitude (its travel) must be > 0;
+    * ``others``: (lo, hi) of every parameter a pinned scenario leaves to the env (its randomisation
+      ranges, or the nominal value twice), for the consistency checks of a partial scenario.
+    """
+
+    max_amplitude: float = math.inf
+    force_limit: float = math.inf
+    physics_dt: float = 0.0
+    stroke: bool = False
+    others: Mapping[str, tuple[float, float]] | None = None
+
+    @classmethod
+    def of_env(cls, env: Any) -> ScenarioLimits:
+        """The limits of a :class:`~tt_envs.envs.base.TargetTrackEnv` (or any object with its attributes)."""
+        env = getattr(env, "unwrapped", env)
+        traj = getattr(env, "trajectory", None)
+        nominal = getattr(env, "nominal_scenario", None)
+        ranges = getattr(env, "randomization", None)
+        others = None
+        if nominal is not None:
+            others = {k: tuple(ranges[k]) if ranges and k in ranges else (float(v), float(v))
+                      for k, v in nominal.items()}
+        return cls(max_amplitude=float(getattr(env, "max_amplitude", math.inf)),
+                   force_limit=float(getattr(env, "force_limit", math.inf)),
+                   physics_dt=float(getattr(env, "dt_physics", 0.0)),
+                   stroke=bool(traj is not None and getattr(traj, "kernel_kind", 0) != 0), others=others)
+
+
+def _as_limits(limits: ScenarioLimits | float | None) -> ScenarioLimits:
+    """Accept the former ``max_amplitude`` float argument as well as a :class:`ScenarioLimits`."""
+    if limits is None:
+        return ScenarioLimits()
+    if isinstance(limits, ScenarioLimits):
+        return limits
+    return ScenarioLimits(max_amplitude=float(limits))
+
+
+def check_value(name: str, value: Any, limits: ScenarioLimits | float | None = None, *,
+                where: str = "scenario") -> float:
+    """``value`` as a float if it is allowed for parameter ``name``; otherwise raise naming both.
+
+    ``where`` prefixes the message (``"scenario"``, ``"randomize['damping'][0]"``, a file and line).
+    """
+    lim = _as_limits(limits)
+    if not isinstance(name, str) or name not in PARAMETERS:
+        raise ScenarioError(f"{where}: unknown scenario parameter {name!r}; allowed: {list(PARAMETERS)}")
+    b, unit = BOUNDS[name], PARAMETERS[name]
+    label = f"{where} {name}" if where == "scenario" else f"{where}: {name}"
+    v = val.real(label, value, lo=b.lo, hi=b.hi, lo_open=b.lo_open, hi_open=b.hi_open, unit=unit, reason=b.reason,
+                 error=ScenarioError)
+    # Robot-dependent limits: each names the env's value it is checked against, and why.
+    fl, dt = lim.force_limit, lim.physics_dt
+
+    def refuse(allowed: str, reason: str) -> None:
+        raise ScenarioError(f"{label}={value!r} is not allowed: must be {allowed} ({reason})")
+
+    if name == "desired_force" and v >= fl:
+        refuse(f"< force_limit={fl:g} N", "an episode ends when the contact force exceeds force_limit, so "
+                                          "holding this force would end it at once; raise the env's force_limit")
+    if name in ("sensor_noise", "disturbance_amplitude") and v >= fl:
+        refuse(f"< force_limit={fl:g} N", "a force of that size along the normal ends the episode at the force "
+                                          "limit: the scenario measures nothing")
+    if name == "sensor_bias" and abs(v) >= fl:
+        refuse(f"between -{fl:g} and {fl:g} N (|bias| < force_limit)",
+               "the controller regulates the biased reading, so the true force would sit past the force limit")
+    if name == "disturbance_frequency" and dt > 0 and v >= 0.5 / dt:
+        refuse(f"< {0.5 / dt:g} Hz, the Nyquist rate 1 / (2 physics_dt) of physics_dt={dt:g} s",
+               "the disturbance is sampled once per physics step: faster ones alias to a different frequency")
+    if name == "trajectory_period" and dt > 0 and v <= 2.0 * dt:
+        refuse(f"> {2.0 * dt:g} s (two physics steps of {dt:g} s)", "the trajectory is sampled once per physics "
+                                                                    "step: a shorter period aliases")
     if name == "trajectory_amplitude":
-        hi = min(hi, max_amplitude)
-    if not math.isfinite(v) or v < lo or (strict and v == lo) or v > hi:
-        low = f"> {lo}" if strict else f">= {lo}"
-        raise ScenarioError(f"scenario {name}={value!r} is not allowed: must be finite, {low} and <= {hi}")
+        if v > lim.max_amplitude:
+            refuse(f"<= {lim.max_amplitude:g} m", "the robot's workspace for the trajectory: the stroke reaches "
+                                                  "2 A, larger ones leave it or approach a singularity")
+        if lim.stroke and v <= 0.0:
+            refuse("> 0 m for the constant-speed stroke", "its amplitude is the stroke's travel")
     return v
 
 
-def check_scenario(values: Mapping[str, Any], max_amplitude: float = math.inf) -> dict[str, float]:
-    """Validate a (partial) scenario mapping; returns floats."""
+def _check_consistency(ranges: Mapping[str, tuple[float, float]], lim: ScenarioLimits, where: str,
+                       sources: Mapping[str, str]) -> None:
+    """Checks between parameters, on the worst case of each one's (lo, hi).
+
+    A surface moved into the tool (``surface_offset < 0``) starts the episode with the penalty force
+    ``stiffness * -surface_offset``; at or above ``force_limit`` every episode ends at its first step.
+    """
+    fl = lim.force_limit
+    if "stiffness" in ranges and "surface_offset" in ranges and math.isfinite(fl):
+        k = ranges["stiffness"][1]
+        depth = -ranges["surface_offset"][0]
+        if depth > 0 and k * depth >= fl:
+            raise ScenarioError(
+                f"{where}: surface_offset={-depth:g} m{sources.get('surface_offset', '')} with stiffness={k:g} "
+                f"N/m{sources.get('stiffness', '')} starts the tool {depth:g} m deep in the surface: a contact force "
+                f"of {k * depth:g} N at t = 0, at or above force_limit={fl:g} N (every episode would end at once); "
+                f"allowed: surface_offset > {-fl / k:g} m for this stiffness")
+
+
+def check_scenario(values: Mapping[str, Any], limits: ScenarioLimits | float | None = None, *,
+                   where: str = "scenario") -> dict[str, float]:
+    """Validate a (partial) scenario mapping; returns floats.
+
+    With ``limits.others`` the parameters the scenario leaves out are taken at their worst case there
+    for the consistency checks (so a pinned value is refused whenever some draw would break it).
+    """
+    lim = _as_limits(limits)
+    if values is None:
+        return {}
     if not isinstance(values, Mapping):
-        raise ScenarioError(f"a scenario must be a mapping name -> value, got {values!r}")
-    return {k: check_value(k, v, max_amplitude) for k, v in values.items()}
+        raise ScenarioError(f"{where}: a scenario must be a mapping name -> value, got "
+                            f"{type(values).__name__} {values!r}")
+    out = {k: check_value(k, v, lim, where=where) for k, v in values.items()}
+    ranges = dict(lim.others or {})
+    ranges.update({k: (v, v) for k, v in out.items()})
+    sources = {k: (" (pinned)" if k in out else " (the env's range or nominal value)") for k in ranges}
+    _check_consistency(ranges, lim, where, sources)
+    return out
 
 
 def resolve_ranges(randomize: Any, nominal: Mapping[str, float], offset_range: tuple[float, float],
-                   max_amplitude: float = math.inf) -> dict[str, tuple[float, float]]:
+                   limits: ScenarioLimits | float | None = None) -> dict[str, tuple[float, float]]:
     """The ``randomize`` keyword as ranges name -> (lo, hi); ``{}`` when off.
 
     ``True`` gives :data:`DEFAULT_RANGES` around ``nominal`` (and ``offset_range``); a dict gives
     exactly its entries, each ``[lo, hi]`` or a single number (held fixed); parameters it leaves out
-    stay at their nominal values.
+    stay at their nominal values. Every bound is checked as a scenario value (against ``limits``),
+    and the ranges together as the worst case any draw can give, so a draw never fails at reset.
     """
+    lim = _as_limits(limits)
     if randomize is False or randomize is None:
         return {}
     if randomize is True:
@@ -112,22 +247,40 @@ def resolve_ranges(randomize: Any, nominal: Mapping[str, float], offset_range: t
             scale = {"rel": nominal[name], "rel_force": f0, "abs": 1.0}[kind]
             out[name] = (lo * scale, hi * scale)
         a_lo, a_hi = out["trajectory_amplitude"]
-        out["trajectory_amplitude"] = (min(a_lo, max_amplitude), min(a_hi, max_amplitude))
+        out["trajectory_amplitude"] = (min(a_lo, lim.max_amplitude), min(a_hi, lim.max_amplitude))
         out["surface_offset"] = (float(offset_range[0]), float(offset_range[1]))
-        return out
-    if not isinstance(randomize, Mapping):
-        raise ScenarioError(f"randomize={randomize!r} must be False, True or a dict name -> [lo, hi]")
-    out = {}
-    for name, rng in randomize.items():
-        if isinstance(rng, (list, tuple)):
-            if len(rng) != 2:
-                raise ScenarioError(f"randomize[{name!r}]={rng!r} must be [lo, hi] or one number")
-            lo, hi = check_value(name, rng[0], max_amplitude), check_value(name, rng[1], max_amplitude)
-            if lo > hi:
-                raise ScenarioError(f"randomize[{name!r}]={rng!r}: lo must be <= hi")
-        else:
-            lo = hi = check_value(name, rng, max_amplitude)
-        out[name] = (lo, hi)
+        for name, (lo, hi) in out.items():
+            for v in (lo, hi):
+                try:
+                    check_value(name, v, lim, where="randomize=True")
+                except ScenarioError as exc:
+                    raise ScenarioError(f"{exc}; the default range of {name} is [{lo:g}, {hi:g}] around the "
+                                        f"env's keywords: pass randomize as a dict with a narrower {name} range, "
+                                        "or change the keyword it scales with") from None
+        where = "randomize=True"
+    else:
+        if not isinstance(randomize, Mapping):
+            raise ScenarioError(f"randomize={randomize!r} must be False, True or a dict name -> [lo, hi]")
+        out = {}
+        for name, rng in randomize.items():
+            where = f"randomize[{name!r}]"
+            if not isinstance(name, str) or name not in PARAMETERS:
+                raise ScenarioError(f"randomize: unknown scenario parameter {name!r}; allowed: {list(PARAMETERS)}")
+            if isinstance(rng, (list, tuple)):
+                if len(rng) != 2:
+                    raise ScenarioError(f"{where}={rng!r} must be [lo, hi] or one number")
+                lo = check_value(name, rng[0], lim, where=f"{where}[0]")
+                hi = check_value(name, rng[1], lim, where=f"{where}[1]")
+                if lo > hi:
+                    raise ScenarioError(f"{where}={rng!r}: lo must be <= hi")
+            else:
+                lo = hi = check_value(name, rng, lim, where=where)
+            out[name] = (lo, hi)
+        where = "randomize"
+    full = {k: (float(v), float(v)) for k, v in nominal.items() if k in PARAMETERS}
+    full.update(out)
+    sources = {k: (" (randomize range)" if k in out else " (the env's nominal value)") for k in full}
+    _check_consistency(full, lim, where, sources)
     return out
 
 
@@ -149,64 +302,111 @@ def draw(rng: np.random.Generator, ranges: Mapping[str, tuple[float, float]],
 HELDOUT_DIR = Path(__file__).resolve().parents[1] / "configs" / "heldout"
 ROBOT_ENV_IDS = {"planar": "TargetTrack-Planar-v0", "puma": "TargetTrack-PUMA-v0",
                  "stewart": "TargetTrack-Stewart-v0"}
+HELDOUT_REQUIRED = ("heldout", "env_id", "scenarios")
+HELDOUT_OPTIONAL = ("env_kwargs", "seed", "note")
 
 
 @dataclass(frozen=True)
 class HeldoutSet:
-    """A fixed list of scenarios for one robot: ``env_kwargs`` are common to all its episodes."""
+    """A fixed list of scenarios for one robot: ``env_kwargs`` are common to all its episodes.
+
+    ``lines`` maps each scenario's name to ``"FILE:LINE"`` (for messages of checks made later, e.g.
+    against the env keywords a method adds).
+    """
 
     name: str
     env_id: str
     env_kwargs: dict[str, Any]
     scenarios: list[dict[str, Any]]
     path: Path
+    lines: dict[str, str] | None = None
 
     def options(self, i: int) -> dict[str, Any]:
         """``reset`` options for scenario ``i`` (its name stripped)."""
         return {"scenario": {k: v for k, v in self.scenarios[i].items() if k != "name"}}
 
+    def where(self, name: str) -> str:
+        return (self.lines or {}).get(name, str(self.path))
 
-def load_heldout(robot_or_path: str | Path) -> HeldoutSet:
-    """The held-out set of a robot (``"planar"``, ``"puma"``, ``"stewart"``) or of a YAML file."""
+    def check_against(self, env: Any, prefix: str = "") -> None:
+        """Every scenario against the limits of ``env`` (made with the keywords it will run under)."""
+        lim = ScenarioLimits.of_env(env)
+        lim = ScenarioLimits(lim.max_amplitude, lim.force_limit, lim.physics_dt, lim.stroke,
+                             others={k: (v, v) for k, v in env.unwrapped.nominal_scenario.items()})
+        for s in self.scenarios:
+            check_scenario({k: v for k, v in s.items() if k != "name"}, lim,
+                           where=f"{prefix}{self.where(s['name'])}: scenario {s['name']!r}")
+
+
+def load_heldout(robot_or_path: str | Path, *, check_env: bool = True) -> HeldoutSet:
+    """The held-out set of a robot (``"planar"``, ``"puma"``, ``"stewart"``) or of a YAML file.
+
+    Checks the file's keys and every scenario value (naming the file and line) and, with
+    ``check_env``, makes the env from ``env_id`` and ``env_kwargs`` once (milliseconds; nothing runs)
+    and checks every scenario against its limits (force limit, workspace, physics step).
+    """
     path = Path(robot_or_path)
     if str(robot_or_path) in ROBOT_ENV_IDS:
         path = HELDOUT_DIR / f"{robot_or_path}.yaml"
     if not path.is_file():
-        raise ScenarioError(f"no held-out set {robot_or_path!r}: robots {list(ROBOT_ENV_IDS)} or a YAML file path")
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: not valid YAML ({exc})") from None
-    if not isinstance(doc, dict):
-        raise ScenarioError(f"{path}: expected a mapping with keys heldout, env_id, env_kwargs, scenarios")
-    allowed = {"heldout", "env_id", "env_kwargs", "scenarios", "seed", "note"}
-    unknown = set(doc) - allowed
-    if unknown:
-        raise ScenarioError(f"{path}: unknown key(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
-    for key in ("heldout", "env_id", "scenarios"):
-        if key not in doc:
-            raise ScenarioError(f"{path}: missing key {key!r}")
+        raise ScenarioError(f"no held-out set {str(robot_or_path)!r}: robots {list(ROBOT_ENV_IDS)} or a YAML "
+                            "file path")
+    ydoc = val.read_yaml_file(path, what="held-out set", error=ScenarioError)
+    doc = val.check_keys(str(path), ydoc.data, required=HELDOUT_REQUIRED, optional=HELDOUT_OPTIONAL,
+                         error=ScenarioError, what="a mapping with keys heldout, env_id, env_kwargs, scenarios")
+    name = val.string(f"{ydoc.at('heldout')}: heldout", doc["heldout"], error=ScenarioError)
+    env_id = val.string(f"{ydoc.at('env_id')}: env_id", doc["env_id"], error=ScenarioError)
+    if "seed" in doc and doc["seed"] is not None:
+        val.integer(f"{ydoc.at('seed')}: seed", doc["seed"], lo=0, error=ScenarioError)
     env_kwargs = doc.get("env_kwargs") or {}
     if not isinstance(env_kwargs, dict):
-        raise ScenarioError(f"{path}: env_kwargs must be a mapping, got {env_kwargs!r}")
+        raise ScenarioError(f"{ydoc.at('env_kwargs')}: env_kwargs must be a mapping, got {env_kwargs!r}")
     if "randomize" in env_kwargs:
-        raise ScenarioError(f"{path}: env_kwargs must not set randomize (each scenario is given in full)")
+        raise ScenarioError(f"{ydoc.at('env_kwargs', 'randomize')}: env_kwargs must not set randomize (each "
+                            "scenario is given in full)")
     scen = doc["scenarios"]
     if not isinstance(scen, list) or not scen:
-        raise ScenarioError(f"{path}: scenarios must be a non-empty list")
-    names = set()
-    out = []
+        raise ScenarioError(f"{ydoc.at('scenarios')}: scenarios must be a non-empty list, got {scen!r:.80}")
+    names: set[str] = set()
+    out, lines = [], {}
     for i, s in enumerate(scen):
+        at = ydoc.at("scenarios", i)
         if not isinstance(s, dict) or "name" not in s:
-            raise ScenarioError(f"{path}: scenario {i} must be a mapping with a name")
-        if s["name"] in names:
-            raise ScenarioError(f"{path}: duplicate scenario name {s['name']!r}")
-        names.add(s["name"])
-        values = {k: v for k, v in s.items() if k != "name"}
-        try:
-            checked = check_scenario(values)
-        except ScenarioError as exc:
-            raise ScenarioError(f"{path}: scenario {s['name']!r}: {exc}") from None
-        out.append({"name": str(s["name"]), **checked})
-    return HeldoutSet(name=str(doc["heldout"]), env_id=str(doc["env_id"]), env_kwargs=dict(env_kwargs),
-                      scenarios=out, path=path)
+            raise ScenarioError(f"{at}: scenario {i} must be a mapping with a name, got {s!r:.80}")
+        sname = s["name"]
+        if not isinstance(sname, (str, int)) or isinstance(sname, bool) or str(sname) == "":
+            raise ScenarioError(f"{at}: scenario {i}: name={sname!r} must be a non-empty string")
+        sname = str(sname)
+        if sname in names:
+            raise ScenarioError(f"{at}: duplicate scenario name {sname!r}")
+        names.add(sname)
+        checked = {}
+        for k, v in s.items():
+            if k == "name":
+                continue
+            checked[k] = check_value(k, v, where=f"{ydoc.at('scenarios', i, k)}: scenario {sname!r}")
+        check_scenario(checked, where=f"{at}: scenario {sname!r}")
+        out.append({"name": sname, **checked})
+        lines[sname] = at
+    hs = HeldoutSet(name=name, env_id=env_id, env_kwargs=dict(env_kwargs), scenarios=out, path=path, lines=lines)
+    if check_env:
+        _check_heldout_env(hs, ydoc)
+    return hs
+
+
+def _check_heldout_env(hs: HeldoutSet, ydoc: val.YamlDoc) -> None:
+    import gymnasium as gym
+
+    import tt_envs
+
+    if hs.env_id not in tt_envs.ENV_IDS:
+        raise ScenarioError(f"{ydoc.at('env_id')}: env_id={hs.env_id!r} is not allowed; choose one of "
+                            f"{sorted(tt_envs.ENV_IDS)}")
+    try:
+        env = gym.make(hs.env_id, **hs.env_kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"{ydoc.at('env_kwargs')}: env_kwargs rejected by {hs.env_id}: {exc}") from None
+    try:
+        hs.check_against(env)
+    finally:
+        env.close()

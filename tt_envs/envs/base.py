@@ -167,7 +167,7 @@ class TargetTrackEnv(gym.Env):
         self.nominal_scenario = self._scenario_of_objects()
         try:
             self.randomization = scenarios.resolve_ranges(randomize, self.nominal_scenario, offset_range,
-                                                          self.max_amplitude)
+                                                          scenarios.ScenarioLimits.of_env(self))
         except scenarios.ScenarioError as exc:
             raise ValueError(str(exc)) from None
         self.scenario = dict(self.nominal_scenario)
@@ -453,7 +453,7 @@ class TargetTrackEnv(gym.Env):
         if unknown:
             raise ValueError(f"reset options {sorted(unknown)} are not supported; allowed: ['scenario']")
         try:
-            pinned = scenarios.check_scenario(options.get("scenario") or {}, self.max_amplitude)
+            pinned = scenarios.check_scenario(options.get("scenario"), scenarios.ScenarioLimits.of_env(self))
         except scenarios.ScenarioError as exc:
             raise ValueError(str(exc)) from None
         sc = scenarios.draw(self.np_random, self.randomization, self.nominal_scenario)
@@ -491,13 +491,26 @@ class TargetTrackEnv(gym.Env):
                               self._g, self.dt_physics)
         return self._tau_script.copy()
 
+    def _expected_action(self) -> str:
+        """What an action is, for error messages: its shape and what each entry drives."""
+        if self.action_mode == "gains":
+            entries = f"one entry per gain {list(self.action_gains)}"
+        else:
+            motors = [mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or str(i) for i in range(self.n_u)]
+            entries = f"one entry per motor {motors} ({self.action_mode} mode)"
+        return f"expected shape {self.action_space.shape}: {entries}, real numbers in [-1, 1]"
+
     def _validate_action(self, action: Any) -> np.ndarray:
-        a = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action) if not isinstance(action, (str, bytes)) else None
+        # Booleans, strings, complex numbers and objects are refused rather than cast.
+        if raw is None or raw.dtype.kind not in "iuf":
+            kind = type(action).__name__ if raw is None else f"dtype {raw.dtype}"
+            raise ValueError(f"action={action!r:.80} is not allowed ({kind}); {self._expected_action()}")
+        a = raw.astype(np.float64)
         if a.shape != self.action_space.shape:
-            raise ValueError(f"action has shape {a.shape}, expected {self.action_space.shape} "
-                             f"(one entry per gain {list(self.action_gains)})")
+            raise ValueError(f"action has shape {a.shape}; {self._expected_action()}")
         if not np.isfinite(a).all():
-            raise ValueError(f"action contains non-finite values: {a!r}")
+            raise ValueError(f"action contains non-finite values: {a!r}; {self._expected_action()}")
         # Values outside [-1, 1] are clipped, as SB3 does for Box actions.
         return np.clip(a, -1.0, 1.0)
 
