@@ -38,6 +38,8 @@ from typing import Any
 
 import yaml
 
+from tt_envs import validation as val
+
 ALGORITHMS = ("PPO", "SAC")
 POLICIES = ("MlpPolicy",)
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "silu", "gelu")
@@ -50,6 +52,23 @@ SCENARIO_MODES = ("fixed", "fresh")
 RESERVED_HYPERPARAMETERS = ("policy", "env", "policy_kwargs", "seed", "tensorboard_log", "verbose", "device",
                             "_init_setup_model", "action_noise", "replay_buffer_class", "replay_buffer_kwargs",
                             "rollout_buffer_class", "rollout_buffer_kwargs")
+
+#: Ranges SB3 does not check itself (it would train with them and produce NaNs or nothing):
+#: name -> (lo, hi, lo_open, why).
+HYPERPARAMETER_RANGES: dict[str, tuple[float, float, bool, str]] = {
+    "learning_rate": (0.0, 1.0, True, "a step size > 0; above 1 Adam diverges"),
+    "gamma": (0.0, 1.0, False, "a discount factor"),
+    "gae_lambda": (0.0, 1.0, False, "GAE's lambda"),
+    "clip_range": (0.0, math.inf, True, "PPO's clip range"),
+    "ent_coef": (0.0, math.inf, False, "an entropy bonus weight"),
+    "vf_coef": (0.0, math.inf, False, "a loss weight"),
+    "max_grad_norm": (0.0, math.inf, True, "a gradient-clipping norm"),
+    "tau": (0.0, 1.0, True, "the target network's soft-update rate"),
+    "n_steps": (1, math.inf, False, "steps per worker per rollout"),
+    "batch_size": (1, math.inf, False, "a minibatch size"),
+    "n_epochs": (1, math.inf, False, "passes over each rollout"),
+    "buffer_size": (1, math.inf, False, "a replay buffer size"),
+}
 
 REQUIRED = ("name", "env_id", "env_kwargs", "algorithm", "total_timesteps")
 DEFAULTS: dict[str, Any] = {
@@ -71,23 +90,9 @@ class ConfigError(ValueError):
     """A training or tuning config is malformed; the message names the key, the value and what is allowed."""
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads ``1e-4`` (no dot) as a float, as a reader of the file expects.
-
-    PyYAML follows YAML 1.1, where ``1e-4`` is a string: a learning rate written that way would
-    otherwise reach torch as ``"1e-4"``.
-    """
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-                  |\.[0-9_]+(?:[eE][-+][0-9]+)?
-                  |[-+]?\.(?:inf|Inf|INF)
-                  |\.(?:nan|NaN|NAN))$""", re.X),
-    list("-+0123456789."),
-)
+#: SafeLoader that also reads ``1e-4`` (no dot) as a float (YAML 1.1 reads it as a string); shared by
+#: every reader of the project (tt_envs.validation).
+_Loader = val.NumberLoader
 
 
 def yaml_load(text: str) -> Any:
@@ -98,19 +103,16 @@ def yaml_dump(obj: Any) -> str:
     return yaml.safe_dump(obj, sort_keys=False, default_flow_style=None)
 
 
+def read_yaml_doc(path: str | Path) -> val.YamlDoc:
+    """The file's mapping and the line of every key (for messages); raises :class:`ConfigError`."""
+    doc = val.read_yaml_file(path, what="config", error=ConfigError, loader=_Loader)
+    if not isinstance(doc.data, dict):
+        raise ConfigError(f"{path}: expected a mapping of keys at the top level, got {type(doc.data).__name__}")
+    return doc
+
+
 def read_yaml(path: str | Path) -> dict[str, Any]:
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"cannot read config {str(path)!r}: {exc.strerror}") from None
-    try:
-        data = yaml_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}")
-    return data
+    return read_yaml_doc(path).data
 
 
 def parse_assignment(text: str) -> tuple[list[str], Any]:
@@ -205,6 +207,10 @@ def _check_hyperparameters(algorithm: str, hp: dict[str, Any]) -> None:
         elif value is not None:  # default None: a number (clip_range_vf, target_kl) or a value SB3 checks
             _need(_is_number(value) or isinstance(value, (str, list, dict, bool)),
                   f"{where} has an unsupported type {_type_name(value)}")
+        if key in HYPERPARAMETER_RANGES and _is_number(value):
+            lo, hi, lo_open, why = HYPERPARAMETER_RANGES[key]
+            ok = (value > lo if lo_open else value >= lo) and value <= hi
+            _need(ok, f"{where} is not allowed: must be {val.describe_range(lo, hi, lo_open=lo_open)} ({why})")
 
 
 def _check_policy_kwargs(algorithm: str, pk: dict[str, Any]) -> None:
@@ -256,6 +262,17 @@ def _check_env(env_id: str, env_kwargs: dict[str, Any]) -> None:
     env.close()
 
 
+def _check_heldout(heldout: str, env_id: str) -> None:
+    from agents.envs import load_heldout_set
+    from tt_envs.scenarios import ROBOT_ENV_IDS, ScenarioError
+
+    try:
+        load_heldout_set(heldout, env_id)
+    except ScenarioError as exc:
+        raise ConfigError(f"eval.heldout={heldout!r}: {exc} (a robot name {sorted(ROBOT_ENV_IDS)} or a held-out "
+                          "YAML path)") from None
+
+
 def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any]:
     """Check every key of a raw config and return the resolved config (defaults filled in)."""
     cfg = _check_mapping("config", dict(raw), ALLOWED_KEYS)
@@ -289,6 +306,9 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
         for key, value in norm.items():
             if key.startswith("norm_"):
                 _need(isinstance(value, bool), f"normalize.{key}={value!r} must be true or false")
+            elif key == "gamma":
+                _need(_is_number(value) and 0 < value <= 1, f"normalize.gamma={value!r} must be a number in (0, 1] "
+                                                            "(the discount of the reward statistics)")
             else:
                 _need(_is_number(value) and value > 0, f"normalize.{key}={value!r} must be a number > 0")
         cfg["normalize"] = norm
@@ -302,6 +322,8 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
         _need(_is_int(ev["eval_freq"]) and ev["eval_freq"] >= 0,
               f"eval.eval_freq={ev['eval_freq']!r} must be an integer >= 0 (timesteps; 0: only at the end)")
         cfg["eval"] = ev
+        if check_env:  # a typo here used to surface only after training, as a traceback
+            _check_heldout(ev["heldout"], cfg["env_id"])
     else:
         cfg["eval"] = None
 
@@ -332,9 +354,26 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
 
 def load_config(path: str | Path, overrides: Sequence[str] = (), *, check_env: bool = True) -> dict[str, Any]:
     """Read ``path``, apply ``dotted.key=value`` overrides, validate; raises :class:`ConfigError`."""
-    raw = read_yaml(path)
-    raw = apply_overrides(raw, overrides)
+    doc = read_yaml_doc(path)
+    raw = apply_overrides(doc.data, overrides)
     try:
         return validate(raw, check_env=check_env)
     except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+        raise ConfigError(f"{_where(doc, str(exc), overrides)}: {exc}") from None
+
+
+_KEY_RE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z0-9_]+)*)(?:=|:|\b)")
+
+
+def _where(doc: val.YamlDoc, message: str, overrides: Sequence[str]) -> str:
+    """``FILE:LINE`` of the key a validation message starts with (``n_envs=0 ...``, ``eval.heldout=...``,
+    ``hyperparameters: ...``), or ``FILE (override KEY=...)`` when an override set it."""
+    m = _KEY_RE.match(message)
+    if m is None or m.group(1) == "config":
+        return str(doc.path)
+    key = m.group(1)
+    for text in overrides:
+        name = text.partition("=")[0]
+        if key == name or key.startswith(name + ".") or name.startswith(key + "."):
+            return f"{doc.path} (override {text})"
+    return doc.at(*key.split("."))

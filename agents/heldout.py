@@ -106,9 +106,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     results: dict[str, Any] = {"paper_tt": evaluate_gains(env_id, base_kwargs, None, heldout, seed=args.seed)}
     for path in args.gains:
-        from agents.tune import load_gains
+        from agents.gains import load_gains
 
-        g = load_gains(path)
+        try:
+            g = load_gains(path)
+        except ConfigError as exc:
+            print(f"agents.heldout: {exc}", file=sys.stderr)
+            return 2
         results[f"tuned:{path}"] = evaluate_gains(g["env_id"], g["env_kwargs"], g["gains"], heldout, seed=args.seed)
     for path in args.policy:
         from agents.policy import load_trained_policy

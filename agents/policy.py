@@ -7,7 +7,6 @@ it out on a plain ``gym.make`` env exactly like ``baselines.policies.NominalPoli
 
 from __future__ import annotations
 
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +69,8 @@ def load_trained_policy(path: str | Path) -> TrainedPolicy:
     the checkpoint's own ``vecnormalize_N_steps.pkl``) for the observation statistics; the model
     runs on the CPU.
     """
+    from agents.checkpoints import load_vecnormalize, model_space_shapes, model_zip_problem, vecnormalize_obs_shape
+
     run_dir, model_path = resolve_run_dir(path)
     if not model_path.is_file():
         raise FileNotFoundError(f"no model at {str(model_path)!r} (train one with tt-train)")
@@ -82,7 +83,12 @@ def load_trained_policy(path: str | Path) -> TrainedPolicy:
             raise ConfigError(f"{cfg_path}: missing key {key!r}")
     if config["algorithm"] not in ALGORITHMS:
         raise ConfigError(f"{cfg_path}: algorithm={config['algorithm']!r}; expected one of {list(ALGORITHMS)}")
-    model = algorithm_class(config["algorithm"]).load(str(model_path), device="cpu")
+    if not isinstance(config["env_kwargs"], dict):
+        raise ConfigError(f"{cfg_path}: env_kwargs must be a mapping, got {config['env_kwargs']!r:.80}")
+    # Checked before torch loads anything: a truncated zip otherwise fails deep inside SB3.
+    problem = model_zip_problem(model_path)
+    if problem:
+        raise ConfigError(f"{model_path}: not an intact model: {problem}")
     if model_path.parent.name == "checkpoints":
         vn_path = model_path.with_name(model_path.name.replace("model_", "vecnormalize_").replace(".zip", ".pkl"))
     else:
@@ -91,7 +97,15 @@ def load_trained_policy(path: str | Path) -> TrainedPolicy:
     if config.get("normalize") not in (False, None):
         if not vn_path.is_file():
             raise FileNotFoundError(f"the run normalises observations but {str(vn_path)!r} is missing")
-        with open(vn_path, "rb") as fh:
-            vec_normalize = pickle.load(fh)  # noqa: S301 - our own run's file
+        try:
+            vec_normalize = load_vecnormalize(vn_path)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
         vec_normalize.training = False
+        obs_shape = model_space_shapes(model_path)["observation_space"]
+        vn_shape = vecnormalize_obs_shape(vec_normalize)
+        if obs_shape is not None and vn_shape is not None and obs_shape != vn_shape:
+            raise ConfigError(f"{vn_path} normalises observations of shape {vn_shape}, but the model {model_path} "
+                              f"takes {obs_shape}: the statistics are from another run or robot")
+    model = algorithm_class(config["algorithm"]).load(str(model_path), device="cpu")
     return TrainedPolicy(model, vec_normalize, config, run_dir)

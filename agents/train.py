@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.config import ConfigError, algorithm_class, load_config, resolve_policy_kwargs, yaml_dump
+from baselines.cli import OneLineArgumentParser, OutputDirError, check_output_dir, fail
 from baselines.io import atomic_write_json, atomic_write_text
 
 OFF_POLICY = ("SAC",)
@@ -35,7 +36,7 @@ RUN_DIRS = ("checkpoints", "tb", "eval")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="tt-train", description=__doc__.split("\n")[0],
+    p = OneLineArgumentParser(prog="tt-train", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     p.add_argument("--config", type=Path, required=True, help="training config YAML (configs/train/NAME.yaml)")
     p.add_argument("--timesteps", type=int, default=None, help="override total_timesteps")
@@ -71,9 +72,16 @@ def prepare_out_dir(out: Path, cfg: dict[str, Any], *, resume: bool, overwrite: 
 
     ckpt = None
     if resume:
-        ckpt = latest_checkpoint(out / "checkpoints")
+        skipped: list[tuple[int, str]] = []
+        ckpt = latest_checkpoint(out / "checkpoints", verify=True, need_vecnormalize=cfg["normalize"] is not False,
+                                 skipped=skipped)
+        for steps, why in skipped:
+            print(f"tt-train: --resume: skipped the checkpoint at {steps} timesteps: {why}", file=sys.stderr)
         if ckpt is None:
-            raise ConfigError(f"--resume: no complete checkpoint in {out / 'checkpoints'}")
+            raise ConfigError(f"--resume: no complete checkpoint (model, statistics and state intact) in "
+                              f"{out / 'checkpoints'}")
+        print(f"tt-train: --resume: continuing from the checkpoint at {ckpt.steps} timesteps ({ckpt.model})",
+              file=sys.stderr)
         saved = out / "config.yaml"
         if saved.is_file() and _comparable(validate(read_yaml(saved), check_env=False)) != _comparable(cfg):
             raise ConfigError(f"--resume: the config differs from the run's {saved} in more than total_timesteps; "
@@ -81,6 +89,7 @@ def prepare_out_dir(out: Path, cfg: dict[str, Any], *, resume: bool, overwrite: 
         if ckpt.steps >= cfg["total_timesteps"]:
             raise ConfigError(f"--resume: the latest checkpoint has {ckpt.steps} timesteps, already >= "
                               f"total_timesteps={cfg['total_timesteps']}; raise --timesteps to train longer")
+        check_checkpoint_matches(cfg, ckpt)
     elif any((out / f).exists() for f in (*RUN_FILES, *RUN_DIRS)):
         if not overwrite:
             raise ConfigError(f"{out} already holds a run; use --resume to continue it, --overwrite to replace it, "
@@ -91,6 +100,29 @@ def prepare_out_dir(out: Path, cfg: dict[str, Any], *, resume: bool, overwrite: 
             shutil.rmtree(out / d, ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
     return ckpt
+
+
+def check_checkpoint_matches(cfg: dict[str, Any], ckpt) -> None:
+    """The checkpoint's model and VecNormalize act on this config's env (shapes), before any worker starts."""
+    import gymnasium as gym
+
+    import tt_envs  # noqa: F401
+    from agents.checkpoints import load_vecnormalize, model_space_shapes, vecnormalize_obs_shape
+
+    env = gym.make(cfg["env_id"], **cfg["env_kwargs"])
+    try:
+        ours = {"observation_space": tuple(env.observation_space.shape), "action_space": tuple(env.action_space.shape)}
+    finally:
+        env.close()
+    for what, shape in model_space_shapes(ckpt.model).items():
+        if shape is not None and shape != ours[what]:
+            raise ConfigError(f"--resume: {ckpt.model} has an {what} of shape {shape}, the config's env "
+                              f"{cfg['env_id']} has {ours[what]}: a checkpoint of another run or robot")
+    if ckpt.vecnormalize is not None:
+        shape = vecnormalize_obs_shape(load_vecnormalize(ckpt.vecnormalize))
+        if shape is not None and shape != ours["observation_space"]:
+            raise ConfigError(f"--resume: {ckpt.vecnormalize} normalises observations of shape {shape}, the config's "
+                              f"env has {ours['observation_space']}: statistics of another run or robot")
 
 
 def build_training_env(cfg: dict[str, Any], ckpt) -> Any:
@@ -126,11 +158,16 @@ def train(cfg: dict[str, Any], out: Path, *, resume: bool = False, overwrite: bo
           quiet: bool = False) -> dict[str, Any]:
     """Run (or resume) one training run into ``out``; returns the summary written to train_summary.json."""
     t_wall0 = time.perf_counter()
+    check_output_dir(out)  # an --out into or under a file, or read-only, fails now, not after training
     heldout_set = None
     if cfg["eval"] is not None:  # checked before anything in OUT is touched
         from agents.envs import load_heldout_set
+        from tt_envs.scenarios import ScenarioError
 
-        heldout_set = load_heldout_set(cfg["eval"]["heldout"], cfg["env_id"])
+        try:
+            heldout_set = load_heldout_set(cfg["eval"]["heldout"], cfg["env_id"])
+        except ScenarioError as exc:
+            raise ConfigError(f"eval.heldout={cfg['eval']['heldout']!r}: {exc}") from None
     ckpt = prepare_out_dir(out, cfg, resume=resume, overwrite=overwrite)
     atomic_write_text(out / "config.yaml", "# resolved by tt-train; see agents/config.py\n" + yaml_dump(cfg))
 
@@ -223,9 +260,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg = resolve_config(args)
         out = args.out or Path("runs") / cfg["name"]
         summary = train(cfg, out, resume=args.resume, overwrite=args.overwrite, quiet=args.quiet)
-    except ConfigError as exc:
-        print(f"tt-train: {exc}", file=sys.stderr)
-        return 2
+    except (ConfigError, OutputDirError) as exc:
+        return fail("tt-train", exc)
     except KeyboardInterrupt:
         return 130
     msg = (f"tt-train: {summary['name']}: {summary['timesteps']} timesteps, {summary['episodes']} episodes, "

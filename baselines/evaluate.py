@@ -29,16 +29,17 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from tqdm import tqdm
 
+from baselines.cli import OneLineArgumentParser, OutputDirError, check_output_dir, fail, non_negative_int
 from baselines.heldout import HELDOUT_PREFIX, HeldoutError, heldout_suite_names
 from baselines.io import atomic_write_bytes
 from baselines.plots import plot_case
 from baselines.report import write_reports
 from baselines.runner import run_case
-from baselines.suites import DEFAULT_CONFIG_DIR, SuiteError, available_suites, load_suite
+from baselines.suites import DEFAULT_CONFIG_DIR, SuiteError, available_suites, load_suite, probe_cases
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="tt-eval", description=__doc__.split("\n")[0],
+    p = OneLineArgumentParser(prog="tt-eval", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--suite", default="planar",
                    help="suite name: a YAML file in --config-dir (default: planar); 'all' runs every paper suite; "
@@ -49,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run only these cases (held-out suites: these scenario names)")
     p.add_argument("--config-dir", type=Path, default=DEFAULT_CONFIG_DIR, help="where suite YAML files live")
     p.add_argument("--episode-length", type=float, default=None, help="override every case's episode length (s)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--video", action="store_true",
                    help="also write OUT/<case>.mp4 (25 fps) and a still OUT/<case>_frame.png (needs MUJOCO_GL=egl "
@@ -75,24 +76,26 @@ def main(argv: list[str] | None = None) -> int:
     used = [f"--{k.replace('_', '-')}" for k in ("gains", "policy", "scenarios", "heldout_file")
             if getattr(args, k) is not None]
     if used:
-        print(f"tt-eval: {' '.join(used)} only apply to a held-out suite (--suite heldout-ROBOT)", file=sys.stderr)
-        return 2
+        return fail("tt-eval", f"{' '.join(used)} only apply to a held-out suite (--suite heldout-ROBOT)")
     if args.suite == "all" and args.cases:
-        print("tt-eval: --cases needs a single --suite", file=sys.stderr)
-        return 2
+        return fail("tt-eval", "--cases needs a single --suite")
+    if not Path(args.config_dir).is_dir():
+        return fail("tt-eval", f"--config-dir {str(args.config_dir)!r} is not a folder")
     names = available_suites(args.config_dir) if args.suite == "all" else [args.suite]
+    overrides = {} if args.episode_length is None else {"episode_length": args.episode_length}
+    # Everything is checked before the first episode: the suite files, every case's env, the outputs.
     try:
         suites = [load_suite(name, args.config_dir) for name in names]
         selections = [s.select(args.cases) for s in suites]
-    except SuiteError as exc:
-        print(f"tt-eval: {exc}", file=sys.stderr)
-        return 2
-    overrides = {} if args.episode_length is None else {"episode_length": args.episode_length}
-    for suite, cases in zip(suites, selections, strict=True):
-        if args.suite == "all":
-            out = (args.out or Path("results")) / suite.name
-        else:
-            out = args.out or Path("results") / suite.name
+        outs = []
+        for suite, cases in zip(suites, selections, strict=True):
+            probe_cases(suite, cases, overrides)
+            out = (args.out or Path("results")) / suite.name if args.suite == "all" else (
+                args.out or Path("results") / suite.name)
+            outs.append(check_output_dir(out))
+    except (SuiteError, OutputDirError) as exc:
+        return fail("tt-eval", exc)
+    for suite, cases, out in zip(suites, selections, outs, strict=True):
         run_suite(suite, cases, out, seed=args.seed, overrides=overrides, plots=not args.no_plots, video=args.video)
         print((out / "results.md").read_text())
     return 0
@@ -104,19 +107,18 @@ def heldout_main(args: argparse.Namespace) -> int:
     from baselines.report import heldout_summary_table
 
     if args.video:
-        print("tt-eval: --video is for the paper suites; held-out suites write figures only", file=sys.stderr)
-        return 2
+        return fail("tt-eval", "--video is for the paper suites; held-out suites write figures only")
+    out = args.out or Path("results") / args.suite
     try:
+        check_output_dir(out)
         heldout = load_heldout_set(args.suite, args.heldout_file)
         overrides = {} if args.episode_length is None else {"episode_length": args.episode_length}
         if overrides:
             heldout = _with_env_kwargs(heldout, overrides)
         scenarios = select_scenarios(heldout.scenarios, args.cases, args.scenarios)
         methods = build_methods(heldout, gains_path=args.gains, policy_path=args.policy)
-    except HeldoutError as exc:
-        print(f"tt-eval: {exc}", file=sys.stderr)
-        return 2
-    out = args.out or Path("results") / args.suite
+    except (HeldoutError, OutputDirError) as exc:
+        return fail("tt-eval", exc)
     results = run_heldout(args.suite, heldout, methods, scenarios, out, seed=args.seed, plots=not args.no_plots,
                           overrides=overrides)
     print(f"# {args.suite}: {len(scenarios)} scenarios x {len(methods)} methods, {results['wall_time_s']:.1f} s\n")

@@ -143,16 +143,19 @@ REQUIRED_GAINS_KEYS = ("robot", "env_id", "controller", "gains")
 
 
 def load_gains_file(path: str | Path) -> dict[str, Any]:
-    """A tuned gains file, read by ``agents.tune.load_gains`` (the format's owner, beside its writer)."""
-    from agents.tune import load_gains
-
+    """A tuned gains file, read by ``agents.gains.load_gains`` (the format's owner, beside tt-tune, its writer):
+    complete, or listing under ``nominal`` the gains it leaves at the env's values."""
     path = Path(path)
     if not path.is_file():
         raise HeldoutError(f"gains file {path} does not exist (tt-tune writes one; see its --out)")
     try:
+        from agents.gains import load_gains
+    except ImportError as exc:
+        raise HeldoutError(f"--gains needs agents (pip install -e '.[train]'): {exc}") from None
+    try:
         data = dict(load_gains(path))
-    except Exception as exc:  # its own validation errors: say which file, keep its message
-        raise HeldoutError(f"gains file {path}: {exc}") from None
+    except ValueError as exc:  # its own validation errors name the file and line; keep its message
+        raise HeldoutError(f"gains file {exc}") from None
     missing = [k for k in REQUIRED_GAINS_KEYS if k not in data]
     if missing:
         raise HeldoutError(f"gains file {path}: missing key(s) {missing}")
@@ -170,6 +173,8 @@ def tuned_method(heldout, data: dict[str, Any], path: str | Path) -> Method:
         if key in tuned_under and key in heldout.env_kwargs and tuned_under[key] != heldout.env_kwargs[key]:
             notes.append(f"tuned under {key}={tuned_under[key]!r}; evaluated under the held-out {key}="
                          f"{heldout.env_kwargs[key]!r}")
+    if data.get("nominal"):
+        notes.append(f"gains {list(data['nominal'])} at the env's nominal values (the file lists them as nominal)")
     objective = data.get("objective")
     desc = (f"tuned constant gains: controller={data['controller']!r}, gains from {Path(path).name}"
             + (f" (tuning objective {objective:.4g})" if isinstance(objective, int | float) else ""))
@@ -246,14 +251,22 @@ def episode_seed(seed: int, index: int) -> int:
     return seed + index
 
 
-def _probe(env_id: str, method: Method) -> None:
-    """Make one env of the method now, so a bad controller or gain name fails before any episode runs."""
+def _probe(heldout, method: Method) -> None:
+    """Make one env of the method now, so a bad controller or gain name, or a held-out scenario outside
+    this env's limits (e.g. a desired force above the force limit its keywords give), fails before any
+    episode runs."""
+    where = f" ({method.source})" if method.source else ""
     try:
-        env = gym.make(env_id, randomize=False, **method.env_kwargs)
-    except (ValueError, TypeError) as exc:
-        where = f" ({method.source})" if method.source else ""
+        env = gym.make(heldout.env_id, randomize=False, **method.env_kwargs)
+    except (TypeError, ValueError) as exc:
         raise HeldoutError(f"method {method.name}{where}: the env rejects its keywords: {exc}") from None
-    env.close()
+    try:
+        if hasattr(heldout, "check_against"):
+            heldout.check_against(env)
+    except sc.ScenarioError as exc:
+        raise HeldoutError(f"method {method.name}{where}: {exc}") from None
+    finally:
+        env.close()
 
 
 def build_methods(heldout, gains_path: str | Path | None = None, policy_path: str | Path | None = None) -> list[Method]:
@@ -263,7 +276,7 @@ def build_methods(heldout, gains_path: str | Path | None = None, policy_path: st
     if policy_path is not None:
         methods.append(trained_method(heldout, load_policy_file(policy_path), policy_path))
     for m in methods:
-        _probe(heldout.env_id, m)
+        _probe(heldout, m)
     return methods
 
 

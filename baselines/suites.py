@@ -16,6 +16,8 @@ from typing import Any
 
 import yaml
 
+from tt_envs import validation as val
+
 #: The repository's configs/ (editable installs); ``tt-eval --config-dir`` overrides it.
 DEFAULT_CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 SOURCES = ("paper", "reconstructed", "defined")
@@ -42,6 +44,11 @@ class Suite:
     cases: tuple[Case, ...]
     pairs: tuple[tuple[str, str], ...]
     path: Path
+    lines: dict[str, str] | None = None
+
+    def where(self, case: str) -> str:
+        """``FILE:LINE`` of a case (for messages)."""
+        return (self.lines or {}).get(case, str(self.path))
 
     def select(self, names: list[str] | None) -> tuple[Case, ...]:
         if not names:
@@ -66,58 +73,92 @@ def _is_suite(path: Path) -> bool:
 
 
 def load_suite(name: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> Suite:
+    """Read and check a suite file; every error names the file, the line, the entry and what is allowed."""
     config_dir = Path(config_dir)
     path = config_dir / f"{name}.yaml"
     if not path.is_file():
         raise SuiteError(f"no suite {name!r}: {path} does not exist; suites in {config_dir}: "
                          f"{available_suites(config_dir)}")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise SuiteError(f"{path}: not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise SuiteError(f"{path}: expected a mapping with keys suite, env_id, cases")
-    allowed_top = {"suite", "env_id", "defaults", "pairs", "cases"}
-    extra = set(data) - allowed_top
-    if extra:
-        raise SuiteError(f"{path}: unknown key(s) {sorted(extra)}; allowed: {sorted(allowed_top)}")
-    for key in ("env_id", "cases"):
-        if key not in data:
-            raise SuiteError(f"{path}: missing required key {key!r}")
+    doc = val.read_yaml_file(path, what="suite", error=SuiteError)
+    at = doc.at
+    data = val.check_keys(str(path), doc.data, optional=("env_id", "cases", "suite", "defaults", "pairs"),
+                          error=SuiteError, what="a mapping with keys suite, env_id, cases")
+    _require(str(path), data, ("env_id", "cases"))
+    suite_name = data.get("suite", name)
+    val.string(f"{at('suite')}: suite", suite_name, error=SuiteError)
+    val.string(f"{at('env_id')}: env_id", data["env_id"], error=SuiteError)
     defaults = data.get("defaults") or {}
     if not isinstance(defaults, dict):
-        raise SuiteError(f"{path}: 'defaults' must be a mapping of env keywords, got {defaults!r}")
+        raise SuiteError(f"{at('defaults')}: 'defaults' must be a mapping of env keywords, got {defaults!r}")
     if not isinstance(data["cases"], list) or not data["cases"]:
-        raise SuiteError(f"{path}: 'cases' must be a non-empty list")
+        raise SuiteError(f"{at('cases')}: 'cases' must be a non-empty list")
     cases = []
-    allowed_case = {"case", "source", "controller", "kwargs", "description", "paper"}
+    allowed_case = ("case", "source", "controller", "kwargs", "description", "paper")
+    lines = {}
     for i, raw in enumerate(data["cases"]):
-        where = f"{path}: cases[{i}]"
-        if not isinstance(raw, dict):
-            raise SuiteError(f"{where}: expected a mapping, got {raw!r}")
-        extra = set(raw) - allowed_case
-        if extra:
-            raise SuiteError(f"{where}: unknown key(s) {sorted(extra)}; allowed: {sorted(allowed_case)}")
-        for key in ("case", "source", "controller"):
-            if key not in raw:
-                raise SuiteError(f"{where}: missing required key {key!r}")
-        if raw["source"] not in SOURCES:
-            raise SuiteError(f"{where}: source={raw['source']!r}; allowed: {list(SOURCES)}")
+        where = f"{at('cases', i)}: cases[{i}]"
+        raw = val.check_keys(where, raw, optional=allowed_case, error=SuiteError)
+        _require(where, raw, ("case", "source", "controller"))
+        # A case name may be written as a number in YAML (case: 7); it is a label, kept as its text.
+        if not (isinstance(raw["case"], str) and raw["case"]) and not val.is_integer(raw["case"]):
+            raise SuiteError(f"{where}: case={raw['case']!r} must be a non-empty string (a case label)")
+        val.string(f"{where}: source", raw["source"], choices=SOURCES, error=SuiteError)
+        val.string(f"{where}: controller", raw["controller"], error=SuiteError)
         kwargs = raw.get("kwargs") or {}
         paper = raw.get("paper") or {}
         if not isinstance(kwargs, dict) or not isinstance(paper, dict):
             raise SuiteError(f"{where}: 'kwargs' and 'paper' must be mappings")
-        cases.append(Case(case=str(raw["case"]), source=raw["source"], controller=str(raw["controller"]),
-                          kwargs={**defaults, **kwargs}, description=str(raw.get("description", "")),
-                          paper={k: float(v) for k, v in paper.items()}))
+        if not isinstance(raw.get("description", ""), str):
+            raise SuiteError(f"{where}: description={raw['description']!r} must be a string")
+        numbers = {str(k): val.real(f"{at('cases', i, 'paper', k)}: cases[{i}].paper.{k}", v, error=SuiteError)
+                   for k, v in paper.items()}
+        case = Case(case=str(raw["case"]), source=raw["source"], controller=raw["controller"],
+                    kwargs={**defaults, **kwargs}, description=str(raw.get("description", "")), paper=numbers)
+        cases.append(case)
+        lines[case.case] = at("cases", i)
     names = [c.case for c in cases]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
         raise SuiteError(f"{path}: duplicate case name(s) {dupes}")
     pairs = []
-    for pair in data.get("pairs") or []:
+    raw_pairs = data.get("pairs") or []
+    if not isinstance(raw_pairs, list):
+        raise SuiteError(f"{at('pairs')}: pairs must be a list of [HC case, TT case]")
+    for j, pair in enumerate(raw_pairs):
         if not (isinstance(pair, list) and len(pair) == 2 and all(str(p) in names for p in pair)):
-            raise SuiteError(f"{path}: pair {pair!r} must be [HC case, TT case] of cases in this suite")
+            raise SuiteError(f"{at('pairs', j)}: pair {pair!r} must be [HC case, TT case] of cases in this suite "
+                             f"{names}")
         pairs.append((str(pair[0]), str(pair[1])))
-    return Suite(name=str(data.get("suite", name)), env_id=str(data["env_id"]), cases=tuple(cases),
-                 pairs=tuple(pairs), path=path)
+    return Suite(name=str(suite_name), env_id=str(data["env_id"]), cases=tuple(cases),
+                 pairs=tuple(pairs), path=path, lines=lines)
+
+
+def _require(where: str, mapping: dict[str, Any], keys: tuple[str, ...]) -> None:
+    for key in keys:
+        if key not in mapping:
+            raise SuiteError(f"{where}: missing required key {key!r}")
+
+
+def probe_cases(suite: Suite, cases: tuple[Case, ...], overrides: dict[str, Any] | None = None) -> None:
+    """Make each case's env once (milliseconds; nothing runs), so a bad env id, controller or keyword,
+    or a paper number for a metric the env does not compute, fails before the first episode."""
+    import gymnasium as gym
+
+    import tt_envs
+
+    if suite.env_id not in tt_envs.ENV_IDS:
+        raise SuiteError(f"{suite.path}: env_id={suite.env_id!r} is not allowed; choose one of "
+                         f"{sorted(tt_envs.ENV_IDS)}")
+    for case in cases:
+        where = f"{suite.where(case.case)}: case {case.case!r}"
+        try:
+            env = gym.make(suite.env_id, controller=case.controller, **{**case.kwargs, **(overrides or {})})
+        except (TypeError, ValueError) as exc:
+            raise SuiteError(f"{where}: the env rejects it: {exc}") from None
+        try:
+            metrics = env.unwrapped.episode_metrics()
+        finally:
+            env.close()
+        unknown = sorted(set(case.paper) - set(metrics))
+        if unknown:
+            raise SuiteError(f"{where}: paper numbers for unknown metric(s) {unknown}; metrics: {sorted(metrics)}")
