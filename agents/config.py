@@ -264,13 +264,12 @@ def _check_env(env_id: str, env_kwargs: dict[str, Any]) -> None:
 
 def _check_heldout(heldout: str, env_id: str) -> None:
     from agents.envs import load_heldout_set
-    from tt_envs.scenarios import ROBOT_ENV_IDS, ScenarioError
+    from tt_envs.scenarios import ScenarioError
 
     try:
         load_heldout_set(heldout, env_id)
     except ScenarioError as exc:
-        raise ConfigError(f"eval.heldout={heldout!r}: {exc} (a robot name {sorted(ROBOT_ENV_IDS)} or a held-out "
-                          "YAML path)") from None
+        raise ConfigError(f"eval.heldout={heldout!r}: {exc}") from None
 
 
 def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any]:

@@ -79,7 +79,7 @@ def load_gains(path: str | Path, *, check_env: bool = True) -> dict[str, Any]:
         # The laws take gains >= 0 (0 switches a term off); absolute gains, so no upper bound but finite.
         val.real(f"{at('gains', name)}: gains.{name}", value, lo=0.0, error=GainsError)
 
-    nominal = doc.get("nominal") or []
+    nominal = [] if doc.get("nominal") is None else doc["nominal"]
     if not isinstance(nominal, list) or not all(isinstance(n, str) for n in nominal):
         raise GainsError(f"{at('nominal')}: nominal={nominal!r} must be a list of gain names (those the file "
                          "leaves at the env's nominal values)")

@@ -75,13 +75,10 @@ def prepare_out_dir(out: Path, cfg: dict[str, Any], *, resume: bool, overwrite: 
         skipped: list[tuple[int, str]] = []
         ckpt = latest_checkpoint(out / "checkpoints", verify=True, need_vecnormalize=cfg["normalize"] is not False,
                                  skipped=skipped)
-        for steps, why in skipped:
-            print(f"tt-train: --resume: skipped the checkpoint at {steps} timesteps: {why}", file=sys.stderr)
+        passed_over = "; ".join(f"skipped the checkpoint at {steps} timesteps: {why}" for steps, why in skipped)
         if ckpt is None:
             raise ConfigError(f"--resume: no complete checkpoint (model, statistics and state intact) in "
-                              f"{out / 'checkpoints'}")
-        print(f"tt-train: --resume: continuing from the checkpoint at {ckpt.steps} timesteps ({ckpt.model})",
-              file=sys.stderr)
+                              f"{out / 'checkpoints'}" + (f" ({passed_over})" if passed_over else ""))
         saved = out / "config.yaml"
         if saved.is_file() and _comparable(validate(read_yaml(saved), check_env=False)) != _comparable(cfg):
             raise ConfigError(f"--resume: the config differs from the run's {saved} in more than total_timesteps; "
@@ -90,6 +87,11 @@ def prepare_out_dir(out: Path, cfg: dict[str, Any], *, resume: bool, overwrite: 
             raise ConfigError(f"--resume: the latest checkpoint has {ckpt.steps} timesteps, already >= "
                               f"total_timesteps={cfg['total_timesteps']}; raise --timesteps to train longer")
         check_checkpoint_matches(cfg, ckpt)
+        # Said only once every check passed, so a refused resume stays one line.
+        for steps, why in skipped:
+            print(f"tt-train: --resume: skipped the checkpoint at {steps} timesteps: {why}", file=sys.stderr)
+        print(f"tt-train: --resume: continuing from the checkpoint at {ckpt.steps} timesteps ({ckpt.model})",
+              file=sys.stderr)
     elif any((out / f).exists() for f in (*RUN_FILES, *RUN_DIRS)):
         if not overwrite:
             raise ConfigError(f"{out} already holds a run; use --resume to continue it, --overwrite to replace it, "

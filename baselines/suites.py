@@ -87,7 +87,7 @@ def load_suite(name: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> Suite:
     suite_name = data.get("suite", name)
     val.string(f"{at('suite')}: suite", suite_name, error=SuiteError)
     val.string(f"{at('env_id')}: env_id", data["env_id"], error=SuiteError)
-    defaults = data.get("defaults") or {}
+    defaults = _or_empty(data.get("defaults"), {})
     if not isinstance(defaults, dict):
         raise SuiteError(f"{at('defaults')}: 'defaults' must be a mapping of env keywords, got {defaults!r}")
     if not isinstance(data["cases"], list) or not data["cases"]:
@@ -104,8 +104,8 @@ def load_suite(name: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> Suite:
             raise SuiteError(f"{where}: case={raw['case']!r} must be a non-empty string (a case label)")
         val.string(f"{where}: source", raw["source"], choices=SOURCES, error=SuiteError)
         val.string(f"{where}: controller", raw["controller"], error=SuiteError)
-        kwargs = raw.get("kwargs") or {}
-        paper = raw.get("paper") or {}
+        kwargs = _or_empty(raw.get("kwargs"), {})
+        paper = _or_empty(raw.get("paper"), {})
         if not isinstance(kwargs, dict) or not isinstance(paper, dict):
             raise SuiteError(f"{where}: 'kwargs' and 'paper' must be mappings")
         if not isinstance(raw.get("description", ""), str):
@@ -121,7 +121,7 @@ def load_suite(name: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> Suite:
     if dupes:
         raise SuiteError(f"{path}: duplicate case name(s) {dupes}")
     pairs = []
-    raw_pairs = data.get("pairs") or []
+    raw_pairs = _or_empty(data.get("pairs"), [])
     if not isinstance(raw_pairs, list):
         raise SuiteError(f"{at('pairs')}: pairs must be a list of [HC case, TT case]")
     for j, pair in enumerate(raw_pairs):
@@ -131,6 +131,11 @@ def load_suite(name: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> Suite:
         pairs.append((str(pair[0]), str(pair[1])))
     return Suite(name=str(suite_name), env_id=str(data["env_id"]), cases=tuple(cases),
                  pairs=tuple(pairs), path=path, lines=lines)
+
+
+def _or_empty(value: Any, empty: Any) -> Any:
+    """An omitted or null entry is empty; a ``0``, ``""`` or ``false`` is not (it is refused as the wrong type)."""
+    return empty if value is None else value
 
 
 def _require(where: str, mapping: dict[str, Any], keys: tuple[str, ...]) -> None:

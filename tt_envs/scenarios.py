@@ -75,7 +75,9 @@ BOUNDS: dict[str, Bound] = {
     "disturbance_amplitude": Bound(0.0),
     "disturbance_frequency": Bound(0.0),
     "trajectory_amplitude": Bound(0.0),
-    "trajectory_period": Bound(0.0, lo_open=True),
+    "trajectory_period": Bound(0.0, 1e4, lo_open=True, reason=(
+        "beyond 1e4 s (about 3 hours) the desired motion of an episode is a constant: set "
+        "trajectory_amplitude=0 for that")),
     "desired_force": Bound(0.0, lo_open=True, reason="the tool must press on the surface"),
     "surface_offset": Bound(-0.05, 0.05, reason=(
         "the surface moves along its normal from where the task starts on it; the shipped ranges are "
@@ -204,7 +206,8 @@ def _check_consistency(ranges: Mapping[str, tuple[float, float]], lim: ScenarioL
                 f"{where}: surface_offset={-depth:g} m{sources.get('surface_offset', '')} with stiffness={k:g} "
                 f"N/m{sources.get('stiffness', '')} starts the tool {depth:g} m deep in the surface: a contact force "
                 f"of {k * depth:g} N at t = 0, at or above force_limit={fl:g} N (every episode would end at once); "
-                f"allowed: surface_offset > {-fl / k:g} m for this stiffness")
+                f"allowed: stiffness * -surface_offset < force_limit, i.e. surface_offset > {-fl / k:g} m at this "
+                f"stiffness or stiffness < {fl / depth:g} N/m at this offset")
 
 
 def check_scenario(values: Mapping[str, Any], limits: ScenarioLimits | float | None = None, *,
@@ -358,7 +361,7 @@ def load_heldout(robot_or_path: str | Path, *, check_env: bool = True) -> Heldou
     env_id = val.string(f"{ydoc.at('env_id')}: env_id", doc["env_id"], error=ScenarioError)
     if "seed" in doc and doc["seed"] is not None:
         val.integer(f"{ydoc.at('seed')}: seed", doc["seed"], lo=0, error=ScenarioError)
-    env_kwargs = doc.get("env_kwargs") or {}
+    env_kwargs = {} if doc.get("env_kwargs") is None else doc["env_kwargs"]
     if not isinstance(env_kwargs, dict):
         raise ScenarioError(f"{ydoc.at('env_kwargs')}: env_kwargs must be a mapping, got {env_kwargs!r}")
     if "randomize" in env_kwargs:

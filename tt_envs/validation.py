@@ -163,8 +163,9 @@ def _record_lines(node: yaml.Node, prefix: tuple[Hashable, ...], out: dict[tuple
 def parse_yaml(text: str, path: Path | str = "<string>", *, error: ErrorType = ValueError,
                loader: type[yaml.SafeLoader] = NumberLoader) -> YamlDoc:
     """Parse ``text``; a syntax error is raised as ``error`` naming ``path:line`` and the problem."""
-    ld = loader(text)
+    ld = None
     try:
+        ld = loader(text)  # the reader already refuses control characters (a NUL byte) here
         node = ld.get_single_node()
         data = None if node is None else ld.construct_document(node)
         lines: dict[tuple[Hashable, ...], int] = {}
@@ -172,11 +173,17 @@ def parse_yaml(text: str, path: Path | str = "<string>", *, error: ErrorType = V
             _record_lines(node, (), lines, ld)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
-        where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
-        problem = getattr(exc, "problem", None) or str(exc)
+        if mark is None and isinstance(exc, yaml.reader.ReaderError):  # a character the reader refuses
+            where = f"{path}:{text.count(chr(10), 0, exc.position) + 1}"
+            ch = chr(exc.character) if isinstance(exc.character, int) else exc.character
+            problem = f"character {ch!r} is not allowed in YAML ({exc.reason})"
+        else:
+            where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
+            problem = getattr(exc, "problem", None) or str(exc)
         raise error(f"{where}: not valid YAML: {one_line(problem)}") from None
     finally:
-        ld.dispose()
+        if ld is not None:
+            ld.dispose()
     return YamlDoc(data=data, path=path, lines=lines)
 
 
