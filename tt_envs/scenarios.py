@@ -26,6 +26,15 @@ they were for that seed.
 
 The held-out sets (``configs/heldout/ROBOT.yaml``) are fixed lists of scenarios, written out value
 by value, that no training or tuning run uses (those draw with ``randomize=True``).
+
+Validation (one place for pinned values, ``randomize`` ranges and held-out files): a value is a real
+number (``int`` or ``float``; not a string, not a bool), finite, inside its physical range
+(:data:`BOUNDS`, each with its reason) and inside the env's limits (:class:`ScenarioLimits`: below
+the force limit, below the Nyquist rate of the physics step, inside the workspace); together, a
+surface moved into the tool must not start the episode above the force limit. A ``randomize`` range
+is checked at its worst case, so a draw never fails at reset; a pinned value is checked against the
+worst case of the parameters still drawn. Every error names the parameter, the value and what is
+allowed (and the file and line for a held-out file).
 """
 
 from __future__ import annotations
@@ -269,6 +278,8 @@ def resolve_ranges(randomize: Any, nominal: Mapping[str, float], offset_range: t
             where = f"randomize[{name!r}]"
             if not isinstance(name, str) or name not in PARAMETERS:
                 raise ScenarioError(f"randomize: unknown scenario parameter {name!r}; allowed: {list(PARAMETERS)}")
+            if isinstance(rng, np.ndarray) and rng.ndim == 1:
+                rng = rng.tolist()  # a numpy pair is a range too
             if isinstance(rng, (list, tuple)):
                 if len(rng) != 2:
                     raise ScenarioError(f"{where}={rng!r} must be [lo, hi] or one number")
