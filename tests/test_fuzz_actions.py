@@ -24,7 +24,7 @@ import tt_envs
 ENV_IDS = sorted(tt_envs.ENV_IDS)
 MODES = ("gains", "residual", "torque")
 COMBOS = [(e, m) for e in ENV_IDS for m in MODES]
-FAST = settings(max_examples=40)
+FAST = settings(max_examples=100)
 
 
 @functools.cache
@@ -57,7 +57,8 @@ def bad_action(draw):
         value = np.zeros(n, dtype=dtype)
     else:
         value = draw(st.one_of(st.text(max_size=6), st.none(), st.just([[0.0] * n, [0.0] * n]),
-                               st.just({"kp": 0.1}), st.lists(st.text(max_size=2), min_size=n, max_size=n)))
+                               st.just({"kp": 0.1}), st.lists(st.text(max_size=2), min_size=n, max_size=n),
+                               st.just([0.0, [0.0, 0.0]] + [0.0] * (n - 2))))   # ragged
     return env_id, mode, value
 
 
@@ -76,7 +77,7 @@ def test_a_bad_action_is_refused_naming_it_and_the_expected_entries(case):
     assert e._k == k_before   # nothing ran
 
 
-@settings(max_examples=15)
+@settings(max_examples=30)
 @given(st.sampled_from(COMBOS), st.data())
 def test_any_finite_action_steps_to_a_finite_reward(combo, data):
     e = env(*combo)

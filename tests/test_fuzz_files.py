@@ -219,7 +219,7 @@ READERS = [(GAINS, load_gains, GainsError), (CONFIG, load_config, ConfigError),
            (SUITE, lambda p: load_suite(p.stem, p.parent), SuiteError), (HELDOUT, load_heldout, ScenarioError)]
 
 
-@settings(max_examples=40)
+@settings(max_examples=60)
 @given(reader=st.sampled_from(READERS), cut=st.floats(0.0, 1.0), junk=st.sampled_from(["", "\t", ": [", "\x00",
                                                                                        "{", "- - x"]))
 def test_truncated_or_damaged_files_fail_with_the_readers_error_naming_the_file(tmp_path_factory, reader, cut,

@@ -22,7 +22,7 @@ from tt_envs import scenarios
 from tt_envs.scenarios import BOUNDS, PARAMETERS, ScenarioError, ScenarioLimits, load_heldout
 
 ENV_IDS = sorted(tt_envs.ENV_IDS)
-FAST = settings(max_examples=40)
+FAST = settings(max_examples=80)
 
 
 @functools.cache

@@ -501,7 +501,10 @@ class TargetTrackEnv(gym.Env):
         return f"expected shape {self.action_space.shape}: {entries}, real numbers in [-1, 1]"
 
     def _validate_action(self, action: Any) -> np.ndarray:
-        raw = np.asarray(action) if not isinstance(action, (str, bytes)) else None
+        try:
+            raw = np.asarray(action) if not isinstance(action, (str, bytes)) else None
+        except (TypeError, ValueError):  # ragged nesting: numpy cannot make an array of it
+            raw = None
         # Booleans, strings, complex numbers and objects are refused rather than cast.
         if raw is None or raw.dtype.kind not in "iuf":
             kind = type(action).__name__ if raw is None else f"dtype {raw.dtype}"
