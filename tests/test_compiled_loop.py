@@ -87,3 +87,27 @@ def test_logged_torque_is_what_the_motors_applied(inner_loop):
         np.testing.assert_allclose(env.data.actuator_force, tau, rtol=0, atol=1e-9)
         saturated += bool(np.any(np.abs(tau) >= env._ctrl_hi - 1e-12))
     assert saturated > 0  # the first milliseconds push ~1000 N into the wall: the limits bind
+
+
+@pytest.mark.parametrize("controller", ["hybrid", "target_tracking"])
+def test_puma_full_range_random_gains_keep_the_loops_bit_identical(controller):
+    """Full-range random gains make HC's loop chaotic, so any last-bit difference between the loops
+    (as BLAS's matrix-vector product once gave) grows to percent-level reward differences: the
+    logged physics must be identical, and the rewards equal to summation order."""
+    logs, rewards = [], []
+    for inner_loop in ("python", "compiled"):
+        env = gym.make("TargetTrack-PUMA-v0", controller=controller, inner_loop=inner_loop,
+                       episode_length=1.0).unwrapped
+        env.reset(seed=0)
+        rng = np.random.default_rng(0)
+        r = []
+        for _ in range(50):
+            _, reward, term, trunc, _ = env.step(rng.uniform(-1.0, 1.0, size=env.action_space.shape))
+            r.append(reward)
+            if term or trunc:
+                break
+        logs.append(env.episode_log())
+        rewards.append(np.array(r))
+    for key in ("x", "f", "tau", "normal_force"):
+        np.testing.assert_array_equal(logs[1][key], logs[0][key], err_msg=key)
+    np.testing.assert_allclose(rewards[1], rewards[0], rtol=1e-12, atol=0)

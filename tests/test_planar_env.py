@@ -109,17 +109,18 @@ def test_return_equals_metric_integral_with_default_agent_step():
 
 
 def test_divergence_terminates_with_flag_and_finite_observation():
-    # A wall far too stiff for the 1 ms explicit contact makes the simulation blow up.
-    env = PlanarWallEnv(controller="hybrid", wall_stiffness=1e9, wall_damping=1e6, episode_length=2.0)
+    # Full motor torque with no controller spins the arm past max_joint_speed: a run-away simulation.
+    # (A wall too stiff for the 1 ms explicit contact, 1e9 N/m, is now refused at the door.)
+    env = PlanarWallEnv(action_mode="torque", episode_length=2.0, force_limit=1e12)
     obs, _ = env.reset(seed=0)
     for _ in range(100):
-        obs, r, term, trunc, info = env.step(np.zeros(5))
+        obs, r, term, trunc, info = env.step(np.ones(3))
         if term or trunc:
             break
     assert term and info["diverged"] and r == -100.0
     assert np.isfinite(obs).all() and env.observation_space.contains(obs)
     with pytest.raises(RuntimeError):
-        env.step(np.zeros(5))
+        env.step(np.zeros(3))
     env.reset(seed=0)  # and the env is usable again, with the flag cleared
     assert not env._diverged and env.data.time == 0.0
 

@@ -75,3 +75,15 @@ def invert_into(A: np.ndarray, work: np.ndarray, out: np.ndarray, rel_tol: float
             out[r, c] = 1.0 if r == c else 0.0
             scale = max(scale, abs(A[r, c]))
     return gauss_solve(work, out, rel_tol * scale)
+
+
+@njit(cache=True)
+def matvec_into(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """``out = A x`` summed in index order. The Python and compiled loops both use it, so that their
+    results agree bit for bit (BLAS's ``np.matmul`` sums in another order and differs in the last bit,
+    which chaotic high-gain runs then amplify)."""
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] = acc

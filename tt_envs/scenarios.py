@@ -193,9 +193,11 @@ def check_value(name: str, value: Any, limits: ScenarioLimits | float | None = N
         refuse(f"> {2.0 * dt:g} s (two physics steps of {dt:g} s)", "the trajectory is sampled once per physics "
                                                                     "step: a shorter period aliases")
     if name == "trajectory_amplitude":
-        if v > lim.max_amplitude:
-            refuse(f"<= {lim.max_amplitude:g} m", "the robot's workspace for the trajectory: the stroke reaches "
-                                                  "2 A, larger ones leave it or approach a singularity")
+        # A sinusoid's amplitude A reaches 2 A; the constant-speed stroke's "amplitude" is its travel.
+        cap = 2.0 * lim.max_amplitude if lim.stroke else lim.max_amplitude
+        if v > cap:
+            refuse(f"<= {cap:g} m", "the robot's workspace for the trajectory: the sinusoid reaches 2 A, the "
+                                    "stroke its travel; larger ones leave it or approach a singularity")
         if lim.stroke and v <= 0.0:
             refuse("> 0 m for the constant-speed stroke", "its amplitude is the stroke's travel")
     return v

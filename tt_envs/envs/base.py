@@ -31,6 +31,7 @@ from tt_envs.metrics import error_summary, masked_norms
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
 from tt_envs.tasks.trajectories import AxisTrajectory
+from tt_envs.validation import is_real
 
 __all__ = ["ACTION_MODES", "TargetTrackEnv", "check_choice", "check_positive"]
 #: Largest ``gain_decades``: the action range is 10^(+-gain_decades) times each nominal gain.
@@ -138,6 +139,9 @@ class TargetTrackEnv(gym.Env):
         self.position_weight, self.force_weight = opts.position_weight, opts.force_weight
         self.position_scale = opts.position_scale
         f0 = float(np.linalg.norm(self.desired_force))
+        if f0 > self.max_desired_force:
+            raise ValueError(f"desired_force={opts.desired_force!r} N must be <= {self.max_desired_force:g} N: about "
+                             "what the motors can push along the surface normal at the start pose")
         self.force_scale = f0 if opts.force_scale is None else opts.force_scale
         self.divergence_penalty = opts.divergence_penalty
         self.max_joint_speed = opts.max_joint_speed
@@ -149,10 +153,18 @@ class TargetTrackEnv(gym.Env):
         if not (model.actuator_ctrllimited.all() and model.nu > 0):
             raise RuntimeError("every actuator needs a ctrlrange: torque and residual actions scale with it")
         self.torque_limit = np.abs(model.actuator_ctrlrange).max(axis=1)
-        checked = self._check_residual_scale(opts.residual_scale, model.nu)
+        checked = self._check_residual_scale(opts.residual_scale, model.nu, self.torque_limit)
         self.residual_scale = RESIDUAL_FRACTION * self.torque_limit if checked is None else checked
         self.max_amplitude = float(max_amplitude)
         self.nominal_scenario = self._scenario_of_objects()
+        # The keywords behind the nominal scenario get the scenario checks (physical ranges, the force
+        # limit, the workspace, the Nyquist rate), named as the keyword that set each value.
+        limits = scenarios.ScenarioLimits.of_env(self)
+        for name, value in self.nominal_scenario.items():
+            try:
+                scenarios.check_value(name, value, limits, where=self.scenario_keywords.get(name, name))
+            except scenarios.ScenarioError as exc:
+                raise ValueError(str(exc)) from None
         try:
             self.randomization = scenarios.resolve_ranges(opts.randomize, self.nominal_scenario, offset_range,
                                                           scenarios.ScenarioLimits.of_env(self))
@@ -250,6 +262,10 @@ class TargetTrackEnv(gym.Env):
         return self.agent_dt
 
     # ------------------------------------------------------------- keywords
+    #: Largest desired force (N): about what the motors can push along the normal at the start pose.
+    max_desired_force: float = math.inf
+    #: The keyword that sets each scenario parameter where its name differs (e.g. stiffness: wall_stiffness).
+    scenario_keywords: dict[str, str] = {}
     #: The robot's defaults for shared keywords that differ from SharedOptions' (e.g. episode_length).
     shared_defaults: dict[str, Any] = {}
     #: Coarsest physics step the robot's contact and constraints stay stable with (s), and why.
@@ -487,13 +503,17 @@ class TargetTrackEnv(gym.Env):
 
     # ------------------------------------------------------------- scenarios
     @staticmethod
-    def _check_residual_scale(value: Any, nu: int) -> np.ndarray | None:
+    def _check_residual_scale(value: Any, nu: int, torque_limit: np.ndarray) -> np.ndarray | None:
         if value is None:
             return None  # resolved against torque_limit by the caller
-        arr = np.atleast_1d(np.asarray(value, dtype=float)) if not isinstance(value, str) else None
-        if arr is None or arr.ndim != 1 or arr.size not in (1, nu) or not np.isfinite(arr).all() or (arr <= 0).any():
+        items = np.atleast_1d(np.asarray(value, dtype=object))
+        if items.ndim != 1 or items.size not in (1, nu) or not all(is_real(v) for v in items):
             raise ValueError(f"residual_scale={value!r} must be None, a number > 0 or {nu} numbers > 0 (N m or N)")
-        return np.broadcast_to(arr, (nu,)).copy()
+        arr = np.broadcast_to(items.astype(float), (nu,)).copy()
+        if not np.isfinite(arr).all() or (arr <= 0).any() or (arr > torque_limit).any():
+            raise ValueError(f"residual_scale={value!r} must be > 0 and at most each motor's torque limit "
+                             f"{torque_limit.tolist()} (a larger residual only saturates the motor)")
+        return arr
 
     def _scenario_of_objects(self) -> dict[str, float]:
         """The scenario the env's keywords built (no noise, no bias, surface where the keywords put it)."""

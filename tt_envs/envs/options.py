@@ -20,6 +20,9 @@ from typing import Any
 #: ``action_mode`` values: what the action drives (see the robots' Action Space sections).
 ACTION_MODES = ("gains", "residual", "torque")
 INNER_LOOPS = ("compiled", "python")
+#: Finest physics step (s) and longest episode (physics steps): the per-step episode log is preallocated.
+MIN_PHYSICS_DT = 1e-5
+MAX_PHYSICS_STEPS = 1_000_000
 RENDER_MODES = ("human", "rgb_array")
 
 
@@ -37,8 +40,8 @@ class SharedOptions:
     friction: float = _opt(0.0, "Coulomb coefficient")
     episode_length: float = _opt(15.0, "s")
     physics_dt: float = _opt(0.001, "s")
-    agent_dt: float = _opt(0.02, "s, a whole multiple of ``physics_dt``; ``episode_length`` gives one decision "
-                                 "per episode")
+    agent_dt: float = _opt(0.02, "s, a whole multiple of ``physics_dt``; ``episode_length`` (or more) gives one "
+                                 "decision per episode")
     action_mode: str = _opt("gains", 'also ``"residual"``, ``"torque"`` (see Action Space)')
     gain_decades: float = _opt(1.0, "decades of gain per unit action")
     residual_scale: float | None = _opt(None, "N m (N) per unit residual action; ``None``: 0.1 x each motor's "
@@ -88,6 +91,16 @@ class SharedOptions:
         for name in ("force_scale", "force_limit"):
             if getattr(self, name) is not None:
                 positive(name, getattr(self, name))
+        if self.physics_dt < MIN_PHYSICS_DT:
+            raise ValueError(f"physics_dt={self.physics_dt!r} must be >= {MIN_PHYSICS_DT} s: the episode log is "
+                             "allocated up front, one row per physics step")
+        steps = self.episode_length / self.physics_dt
+        if steps > MAX_PHYSICS_STEPS:
+            raise ValueError(f"episode_length={self.episode_length!r} s at physics_dt={self.physics_dt!r} s is "
+                             f"{steps:.3g} physics steps; at most {MAX_PHYSICS_STEPS:.0e} (the episode log, one "
+                             "row per physics step, is allocated up front)")
+        if self.position_weight == 0 and self.force_weight == 0:
+            raise ValueError("position_weight=0 and force_weight=0 make every reward 0; give one of them > 0")
 
 
 def positive(name: str, value: Any, *, allow_zero: bool = False) -> float:

@@ -18,6 +18,7 @@ from tt_envs.robots.planar import PlanarArm, planar_fk, planar_gravity, planar_j
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane, RampPlane
 from tt_envs.tasks.trajectories import AxisTrajectory, ConstantSpeedStroke, Sinusoid
+from tt_envs.validation import real
 
 #: Where the hand starts: on the wall face, at the bottom of its stroke.
 WALL_X = 0.8
@@ -172,6 +173,8 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     | wall_damping | 30.0 | N s/m |
     """
 
+    scenario_keywords = {"stiffness": "wall_stiffness", "damping": "wall_damping"}
+    max_desired_force = 300.0  # N the motors can push along x at the start pose (the limit is 305 N)
     axis_names = ("x", "y", "theta")
     marker_offset = np.array([0.0, 0.0, 0.1])  # above the arm and the wall for the top-down camera
 
@@ -205,6 +208,22 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         if isinstance(hand_angle, bool) or not (isinstance(hand_angle, (int, float)) and abs(hand_angle) < math.pi / 2):
             raise ValueError(f"hand_angle={hand_angle!r} must be a number in (-pi/2, pi/2) rad")
         desired_force = opts.desired_force
+        real("trajectory_amplitude", trajectory_amplitude, lo=0.0, unit="m")
+        real("trajectory_period", trajectory_period, lo=0.0, lo_open=True, unit="s")
+        # The ramp and the stroke must fit the 0.6 m workspace along the wall (y0 = -0.2 ... 0.4 m).
+        real("ramp_height", ramp_height, lo=0.0, hi=0.05, lo_open=True, unit="m",
+             reason="a step of more than 5 cm toward the arm is a wall, not a ramp")
+        for name, value in (("ramp_start", ramp_start), ("ramp_length", ramp_length), ("ramp_top", ramp_top)):
+            real(name, value, lo=0.0, hi=1.0, lo_open=name == "ramp_length", unit="m",
+                 reason="the hand's stroke along the wall spans at most 0.6 m")
+        real("stroke_speed", stroke_speed, lo=0.0, hi=2.0, lo_open=True, unit="m/s",
+             reason="above 2 m/s the arm cannot follow the stroke's turns with its 150 N m motors")
+        real("stroke_travel", stroke_travel, lo=0.0, hi=2 * MAX_AMPLITUDE, lo_open=True, unit="m",
+             reason="the stroke must stay inside the arm's workspace along the wall")
+        real("hold_after", hold_after, lo=0.0, unit="s")
+        # Checked even when disturbance="none" leaves them unused (the scenario checks cover the used ones).
+        real("disturbance_amplitude", disturbance_amplitude, lo=0.0, unit="N")
+        real("disturbance_frequency", disturbance_frequency, lo=0.0, unit="Hz")
 
         self.arm = PlanarArm()
         self.controller = controller

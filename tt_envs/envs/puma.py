@@ -15,6 +15,7 @@ from tt_envs.control.laws import HybridControl, TargetTrackingSerial
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.envs.compiled import mj_jacSite
 from tt_envs.envs.records import record
+from tt_envs.linalg import matvec_into
 from tt_envs.robots.puma import (
     PumaArm,
     gravity_from_subtrees,
@@ -25,6 +26,7 @@ from tt_envs.robots.puma import (
 )
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
 from tt_envs.tasks.trajectories import AxisTrajectory, Sinusoid
+from tt_envs.validation import real
 
 #: Start configuration: Table 4's zero position with joint 5 turned +90 deg, so the hand (the tool,
 #: along joint 6's axis) points along +x into the wall. At q = 0 axes 4 and 6 are collinear (a wrist
@@ -205,6 +207,8 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     | wall_damping | 30.0 | N s/m |
     """
 
+    scenario_keywords = {"stiffness": "wall_stiffness", "damping": "wall_damping"}
+    max_desired_force = 400.0  # N the motors can push along x at the start pose (the limit is 414 N)
     axis_names = ("x", "y", "z", "rx", "ry", "rz")
 
     def __init__(
@@ -220,6 +224,9 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         opts = self._accept_keywords(locals(), options)
         check_choice("controller", controller, list(SELECTIONS))
         desired_force = opts.desired_force
+        real("trajectory_amplitude", trajectory_amplitude, lo=0.0, unit="m")
+        real("trajectory_period", trajectory_period, lo=0.0, lo_open=True, unit="s")
+        real("hold_after", hold_after, lo=0.0, unit="s")
         amplitude = check_positive("trajectory_amplitude", trajectory_amplitude, allow_zero=True)
         if amplitude > 0.2:
             raise ValueError(f"trajectory_amplitude={trajectory_amplitude!r} must be <= 0.2 m (the stroke is 2 A; "
@@ -301,7 +308,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     def _sense(self) -> None:
         m, d = self.model, self.data
         mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self._tool_site)
-        np.matmul(self._J, d.qvel, out=self._v)
+        matvec_into(self._J, d.qvel, self._v)
         self._x_pos[:] = self._site_pos
         matrix_to_rotvec(self._Ra, self._x_rot)
         gravity_from_subtrees(self._axes, self._anchors, self._subtree_com, self._subtree_mass, self._g_mag,
@@ -341,11 +348,7 @@ def _sense_kernel(r, mj, st, k) -> None:
     jacp = J[0:3]
     jacr = J[3:6]
     mj_jacSite(mj.m, mj.d, jacp.ctypes.data, jacr.ctypes.data, r.site)
-    for i in range(6):
-        acc = 0.0
-        for j in range(6):
-            acc += J[i, j] * qvel[j]
-        v[i] = acc
+    matvec_into(J, qvel, v)
     for i in range(3):
         x[i] = r.site_pos[i]
     matrix_to_rotvec_into(r.site_mat, x[3:6])

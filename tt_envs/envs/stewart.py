@@ -13,6 +13,7 @@ from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingParallel
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
+from tt_envs.envs.options import MAX_PHYSICS_STEPS
 from tt_envs.envs.records import record
 from tt_envs.robots.stewart import (
     GRAVITY,
@@ -30,6 +31,7 @@ from tt_envs.robots.stewart import (
 )
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
 from tt_envs.tasks.trajectories import AxisTrajectory, Sinusoid
+from tt_envs.validation import integer, real
 
 #: The plane z = PLANE_Z (inward normal +z: the platform pushes it upward); H starts on it.
 PLANE_Z = 1.0
@@ -218,6 +220,8 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     | steady_from | 2.0 | s, start of the steady-state window of the episode metrics |
     """
 
+    scenario_keywords = {"stiffness": "plane_stiffness", "damping": "plane_damping"}
+    max_desired_force = 5000.0  # N the legs can push along z at home (the limit is 5308 N)
     axis_names = ("x", "y", "z", "rx", "ry", "rz")
     shared_defaults = {"episode_length": 12.0}
     max_physics_dt = (0.002, "too coarse for the closed-chain constraints (solref 4 ms needs at least 2 steps)")
@@ -248,11 +252,21 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         if not isinstance(gravity, (bool, np.bool_)):
             raise ValueError(f"gravity={gravity!r} must be True or False")
         desired_force = opts.desired_force
+        real("trajectory_amplitude", trajectory_amplitude, lo=0.0, unit="m")
+        real("trajectory_period", trajectory_period, lo=0.0, lo_open=True, unit="s")
         amplitude = check_positive("trajectory_amplitude", trajectory_amplitude, allow_zero=True)
         if amplitude > 0.3:
             raise ValueError(f"trajectory_amplitude={trajectory_amplitude!r} m leaves the well-conditioned "
                              "workspace (x up to 2A); use <= 0.3")
-        self.steady_from = check_positive("steady_from", steady_from, allow_zero=True)
+        # A window past a short episode's end is allowed (its steady metrics are then left out); one past
+        # the longest episode this physics step allows can never be meant.
+        longest = MAX_PHYSICS_STEPS * opts.physics_dt
+        self.steady_from = real("steady_from", steady_from, lo=0.0, hi=longest, unit="s",
+                                reason=f"no episode at physics_dt={opts.physics_dt:g} s is longer than {longest:g} s")
+        real("fk_tolerance", fk_tolerance, lo=1e-15, hi=1e-3, unit="m",
+             reason="below 1e-15 m double precision cannot reach it; above 1 mm the pose is not a measurement")
+        integer("fk_max_iterations", fk_max_iterations, lo=1, hi=1000,
+                reason="Newton converges in a few iterations from the last pose; 1000 only hides a failure")
 
         self.platform = StewartPlatform(platform_mass=PLATFORM_MASS, legs=LEG_MASSES)
         self._fk = ForwardKinematics(self.platform, tol=check_positive("fk_tolerance", fk_tolerance),

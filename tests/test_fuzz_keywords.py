@@ -1,0 +1,66 @@
+"""Every keyword of every env, fuzzed with bad types and out-of-range values: each is refused with a
+ValueError or TypeError that names the keyword, and every value the table marks valid is accepted.
+
+The table lists, per keyword, which of the probe values are valid; a keyword missing from it fails the
+test, so a new keyword must say how it is checked.
+"""
+
+import math
+
+import pytest
+
+from tt_envs.registry import ROBOTS
+
+PROBES = {"string": "abc", "bool": True, "nan": math.nan, "inf": math.inf, "negative": -1.0, "huge": 1e12,
+          "list": [1, 2]}
+
+#: Keyword -> probe names that are valid values for it (all others must be refused).
+VALID: dict[str, set[str]] = {
+    # choices
+    "controller": set(), "surface": set(), "disturbance": set(), "trajectory": set(), "pose_source": set(),
+    "action_mode": set(), "inner_loop": set(), "render_mode": set(),
+    # flags and mappings
+    "gravity": {"bool"}, "randomize": {"bool"}, "gains": set(),
+    # numbers with an upper bound (physics, workspace, memory)
+    "desired_force": set(), "friction": set(), "trajectory_amplitude": set(), "trajectory_period": set(),
+    "wall_stiffness": set(), "wall_damping": set(), "plane_stiffness": set(), "plane_damping": set(),
+    "ramp_height": set(), "ramp_start": set(), "ramp_length": set(), "ramp_top": set(), "stroke_speed": set(),
+    "stroke_travel": set(), "hand_angle": {"negative"}, "episode_length": set(), "physics_dt": set(),
+    "gain_decades": set(), "fk_tolerance": set(), "fk_max_iterations": set(), "steady_from": set(),
+    "disturbance_amplitude": {"huge"}, "disturbance_frequency": {"huge"},  # unused unless disturbance="force"
+    "residual_scale": set(),
+    # numbers with no physical upper bound: any finite positive value is a valid choice
+    "hold_after": {"huge"}, "agent_dt": {"huge"},  # agent_dt >= episode_length: one decision per episode
+    "position_weight": {"huge"}, "force_weight": {"huge"}, "position_scale": {"huge"}, "force_scale": {"huge"},
+    "divergence_penalty": {"huge"}, "force_limit": {"huge"}, "safety_penalty": {"huge"},
+    "max_joint_speed": {"huge"},
+}
+
+CASES = [(r, name, probe) for r in ROBOTS for name in r.env_class().keywords() for probe in PROBES]
+
+
+def test_the_table_covers_every_keyword():
+    for r in ROBOTS:
+        missing = set(r.env_class().keywords()) - set(VALID)
+        assert not missing, f"{r.name}: add {sorted(missing)} to VALID"
+
+
+@pytest.mark.parametrize("robot, name, probe", CASES, ids=lambda v: getattr(v, "name", v))
+def test_keyword_probe_is_refused_naming_it_or_accepted(robot, name, probe):
+    cls = robot.env_class()
+    value = PROBES[probe]
+    if probe in VALID[name]:
+        cls(**{name: value}).close()
+        return
+    with pytest.raises((ValueError, TypeError)) as info:
+        cls(**{name: value})
+    message = str(info.value)
+    assert name in message, message
+    assert "\n" not in message
+
+
+@pytest.mark.parametrize("robot", ROBOTS, ids=lambda r: r.name)
+def test_every_default_is_accepted(robot):
+    cls = robot.env_class()
+    env = cls(**cls.keywords())
+    env.close()
