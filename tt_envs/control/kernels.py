@@ -4,8 +4,8 @@ and updated in place. Symbols as in :mod:`tt_envs.control.laws`.
 
 Gains arrays: HC and TT-serial ``(kp, ki, kd, c1, c2)``; TT-parallel ``(kp, ki, kd, c_f)``.
 
-**One interface.** Each law's entry point (``hybrid_law``, ``tt_serial_law``, ``tt_parallel_law``) has
-the same signature, ``law(state, J, X_e, V_e, F_e, F_d, g, dt, delta, out)``, where ``state`` is the
+**One interface.** Each law's kernel (``hybrid_law``, ``tt_serial_law``, ``tt_parallel_law``) has the
+same signature, ``law(state, J, X_e, V_e, F_e, F_d, g, dt, delta, out)``, where ``state`` is the
 law's :class:`LawState` record (gains, integrator, scratch). The law class names its entry point
 (``_Law.kernel``), the compiled step is built around it (``envs/compiled.py``), ``compute_into``
 calls it, and the benchmark times it: a new law is its kernel here and its class in ``laws.py``.
@@ -97,8 +97,9 @@ def solve2(J: np.ndarray, a: np.ndarray, b: np.ndarray, xa: np.ndarray, xb: np.n
 
 
 @njit(cache=True)
-def hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out, work) -> None:
+def hybrid_law(s, J, X_e, V_e, F_e, F_d, g, dt, delta, out) -> None:
     """Raibert-Craig HC (paper Eq. 4 with S the position selector), see ``HybridControl``."""
+    gains, windup, integral, work = s.gains, s.windup, s.integral, s.work
     kp, ki, kd, c1, c2 = gains[0], gains[1], gains[2], gains[3], gains[4]
     n, nu = J.shape
     v0 = work.shape[0] - _N_VEC_ROWS
@@ -124,13 +125,14 @@ def hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out, wo
 
 
 @njit(cache=True)
-def tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integral, prev, has_prev, out,
-              work) -> None:
+def tt_serial_law(s, J, X_e, V_e, F_e, F_d, g, dt, delta, out) -> None:
     """Target tracking for a serial arm (paper Eq. 5), see ``TargetTrackingSerial``.
 
-    ``prev`` holds the last call's ``(I-S) F_e`` and ``has_prev[0]`` whether there was a last call
-    (``dF_e/dt`` is zero on the first).
+    ``s.prev`` holds the last call's ``(I-S) F_e`` and ``s.has_prev[0]`` whether there was a last
+    call (``dF_e/dt`` is zero on the first).
     """
+    axis_w, gains, windup, integral, prev, has_prev, work = s.axis_w, s.gains, s.windup, s.integral, s.prev, \
+        s.has_prev, s.work
     kp, ki, kd, c1, c2 = gains[0], gains[1], gains[2], gains[3], gains[4]
     n, nu = J.shape
     v0 = work.shape[0] - _N_VEC_ROWS
@@ -154,11 +156,12 @@ def tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, axis_w, gains, windup, integr
 
 
 @njit(cache=True)
-def tt_parallel(J_inv, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral, out, work) -> None:
+def tt_parallel_law(s, J_inv, X_e, V_e, F_e, F_d, g, dt, delta, out) -> None:
     """Target tracking for a parallel robot (paper Eq. 6), see ``TargetTrackingParallel``.
 
     ``F_d`` is unused: the force reference enters only through ``F_e`` (paper appendix).
     """
+    gains, windup, integral, work = s.gains, s.windup, s.integral, s.work
     kp, ki, kd, c_f = gains[0], gains[1], gains[2], gains[3]
     nu, n = J_inv.shape
     v0 = work.shape[0] - _N_VEC_ROWS
@@ -178,19 +181,3 @@ def tt_parallel(J_inv, X_e, V_e, F_e, F_d, g, dt, delta, gains, windup, integral
     for j in range(nu):
         out[j] += ki * integral[j]
 
-
-# The laws' entry points: one signature for every law (see the module docstring).
-@njit(cache=True, inline="always")
-def hybrid_law(s, J, X_e, V_e, F_e, F_d, g, dt, delta, out) -> None:
-    hybrid(J, X_e, V_e, F_e, F_d, g, dt, delta, s.gains, s.windup, s.integral, out, s.work)
-
-
-@njit(cache=True, inline="always")
-def tt_serial_law(s, J, X_e, V_e, F_e, F_d, g, dt, delta, out) -> None:
-    tt_serial(J, X_e, V_e, F_e, F_d, g, dt, delta, s.axis_w, s.gains, s.windup, s.integral, s.prev, s.has_prev,
-              out, s.work)
-
-
-@njit(cache=True, inline="always")
-def tt_parallel_law(s, J, X_e, V_e, F_e, F_d, g, dt, delta, out) -> None:
-    tt_parallel(J, X_e, V_e, F_e, F_d, g, dt, delta, s.gains, s.windup, s.integral, out, s.work)

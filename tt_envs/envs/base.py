@@ -491,7 +491,21 @@ class TargetTrackEnv(gym.Env):
                                record("SensorState", noise=self._noise, bias=self._bias), st,
                                record("EpisodeLog", **self._log), cfg, self._out)
         self._action_shape = self.action_space.shape
-        self._agent_step = self._step_fns.agent_step
+        self._agent_step = self._compiled_entry(self._step_fns.agent_step, self._rec)
+
+    @staticmethod
+    def _compiled_entry(dispatcher: Any, rec: StepRecord) -> Any:
+        """The compiled ``agent_step(rec, float64[::1])`` itself, called without numba's dispatcher:
+        the type lookup it skips costs about 1 µs per ``env.step``. ``step`` passes exactly these
+        types (a C-contiguous float64 action), so the signature always matches."""
+        from numba import typeof, types
+
+        sig = (typeof(rec), types.float64[::1])
+        dispatcher.compile(sig)
+        try:
+            return dispatcher.overloads[sig].entry_point
+        except (AttributeError, KeyError):  # a numba without this API: the dispatcher is just slower
+            return dispatcher
 
     def _check_diverged(self) -> bool:
         d = self.data
@@ -674,9 +688,10 @@ class TargetTrackEnv(gym.Env):
         # The fast path: a float array of the right shape (what SB3 and Gymnasium's samplers give); the
         # compiled step refuses non-finite entries and clips. Anything else gets every check first.
         if type(action) is np.ndarray and action.dtype.kind == "f" and action.shape == self._action_shape:
-            a = action if action.dtype == np.float64 else action.astype(np.float64)
+            a = action if action.dtype == np.float64 and action.flags.c_contiguous else \
+                np.ascontiguousarray(action, dtype=np.float64)
         else:
-            a = self._validate_action(action)
+            a = np.ascontiguousarray(self._validate_action(action))
         if o.ended[0]:
             raise RuntimeError("step() needs reset() first: the episode has not started or has ended")
         k0 = o.k.item()

@@ -216,70 +216,85 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
     def physics(rec, k0: int, k1: int) -> None:
         mj, rob, task, law, act, sens, st, log, cfg = (rec.mj, rec.robot, rec.task, rec.law, rec.act, rec.sensor,
                                                          rec.state, rec.log, rec.cfg)
+        # Every array the loop touches is bound once here: reading a record's field inside the loop
+        # would take (and drop) a reference to it on every physics step.
         m, d = mj.m, mj.d
-        n = task.delta.size
-        nu = st.tau.size
         dt = cfg.dt
         delta, force_mask, F_d = task.delta, task.force_mask, task.F_d
-        t = rec.out.t[0]
+        x, v, J, g, tool_pos, tool_vel = st.x, st.v, st.J, st.g, st.tool_pos, st.tool_vel
+        x_d, v_d, X_e, V_e, F, F_e = st.x_d, st.v_d, st.X_e, st.V_e, st.F, st.F_e
+        F_meas, F_e_meas, nrm, v_t, f_world = st.F_meas, st.F_e_meas, st.normal, st.v_t, st.f_world
+        f_on_tool, f_dist, zero3, tau = st.f_on_tool, st.f_dist, st.zero3, st.tau
+        traj_kind, traj_params, traj_base, traj_axis = task.traj_kind, task.traj_params, task.traj_base, task.traj_axis
+        surf_kind, surf_params, contact_params, dist_params = (task.surf_kind, task.surf_params, task.contact_params,
+                                                               task.dist_params)
+        bias, noise = sens.bias, sens.noise
+        law_on, tau_offset = act.law_on, act.tau_offset
+        ctrl, qfrc, xipos, ctrl_lo, ctrl_hi = mj.ctrl, mj.qfrc_applied, mj.xipos, mj.ctrl_lo, mj.ctrl_hi
+        tool_body, dist_body = mj.tool_body, mj.dist_body
+        log_t, log_x, log_xd, log_f, log_fd = log.t, log.x, log.x_des, log.f, log.f_des
+        log_Xe, log_Fe, log_tau, log_fn, log_depth = log.X_e, log.F_e, log.tau, log.normal_force, log.depth
+        out_k, out_t = rec.out.k, rec.out.t
+        n = delta.size
+        nu = tau.size
+        t = out_t[0]
         # A zero-amplitude disturbance adds exactly zero force: skip its mj_applyFT (the result is the same).
-        dist_on = task.dist_params[0] != 0.0
+        dist_on = dist_params[0] != 0.0
         for k in range(k0, k1):
             mj_step1(m, d)
             sense(rob, mj, st, k)
-            axis_trajectory(task.traj_kind, task.traj_params, task.traj_base, task.traj_axis, t, st.x_d, st.v_d)
-            pose_error(rob, st.x_d, st.x, st.X_e)
+            axis_trajectory(traj_kind, traj_params, traj_base, traj_axis, t, x_d, v_d)
+            pose_error(rob, x_d, x, X_e)
             for i in range(n):
-                st.X_e[i] *= delta[i]
-                st.V_e[i] = (st.v_d[i] - st.v[i]) * delta[i]
-            depth, rate = surface_query(task.surf_kind, task.surf_params, st.tool_pos, st.tool_vel, st.normal)
-            nrm, tv = st.normal, st.tool_vel
-            vn = nrm[0] * tv[0] + nrm[1] * tv[1] + nrm[2] * tv[2]
+                X_e[i] *= delta[i]
+                V_e[i] = (v_d[i] - v[i]) * delta[i]
+            depth, rate = surface_query(surf_kind, surf_params, tool_pos, tool_vel, nrm)
+            vn = nrm[0] * tool_vel[0] + nrm[1] * tool_vel[1] + nrm[2] * tool_vel[2]
             for i in range(3):
-                st.v_t[i] = tv[i] - nrm[i] * vn
-            fn = contact_force(task.contact_params, depth, rate, nrm, st.v_t, st.f_world)
-            task_wrench(rob, st.f_world, st.F)
+                v_t[i] = tool_vel[i] - nrm[i] * vn
+            fn = contact_force(contact_params, depth, rate, nrm, v_t, f_world)
+            task_wrench(rob, f_world, F)
             for i in range(n):
-                st.F_e[i] = (F_d[i] - st.F[i]) * force_mask[i]
+                F_e[i] = (F_d[i] - F[i]) * force_mask[i]
                 # The force sensor's reading, which the law sees (rewards and logs use the true F).
-                st.F_meas[i] = st.F[i] + (sens.bias[i] + sens.noise[k, i]) * force_mask[i]
-                st.F_e_meas[i] = (F_d[i] - st.F_meas[i]) * force_mask[i]
-            if act.law_on:
-                law_kernel(law, st.J, st.X_e, st.V_e, st.F_e_meas, F_d, st.g, dt, delta, st.tau)
+                F_meas[i] = F[i] + (bias[i] + noise[k, i]) * force_mask[i]
+                F_e_meas[i] = (F_d[i] - F_meas[i]) * force_mask[i]
+            if law_on:
+                law_kernel(law, J, X_e, V_e, F_e_meas, F_d, g, dt, delta, tau)
             else:
                 for j in range(nu):
-                    st.tau[j] = 0.0
+                    tau[j] = 0.0
             for j in range(nu):
-                st.tau[j] += act.tau_offset[j]
-                mj.ctrl[j] = st.tau[j]
-            for j in range(mj.qfrc_applied.size):
-                mj.qfrc_applied[j] = 0.0
+                tau[j] += tau_offset[j]
+                ctrl[j] = tau[j]
+            for j in range(qfrc.size):
+                qfrc[j] = 0.0
             if fn > 0.0:
                 for i in range(3):
-                    st.f_on_tool[i] = -st.f_world[i]
-                mj_applyFT(m, d, st.f_on_tool.ctypes.data, st.zero3.ctypes.data, st.tool_pos.ctypes.data,
-                           mj.tool_body, mj.qfrc_applied.ctypes.data)
+                    f_on_tool[i] = -f_world[i]
+                mj_applyFT(m, d, f_on_tool.ctypes.data, zero3.ctypes.data, tool_pos.ctypes.data, tool_body,
+                           qfrc.ctypes.data)
             if dist_on:
-                sinusoidal_force(task.dist_params, t, st.f_dist)
-                mj_applyFT(m, d, st.f_dist.ctypes.data, st.zero3.ctypes.data, mj.xipos[mj.dist_body].ctypes.data,
-                           mj.dist_body, mj.qfrc_applied.ctypes.data)
-            log.t[k] = t
+                sinusoidal_force(dist_params, t, f_dist)
+                mj_applyFT(m, d, f_dist.ctypes.data, zero3.ctypes.data, xipos[dist_body].ctypes.data, dist_body,
+                           qfrc.ctypes.data)
+            log_t[k] = t
             for i in range(n):
-                log.x[k, i] = st.x[i]
+                log_x[k, i] = x[i]
                 # In an uncontrolled direction the desired value is the actual one.
-                log.x_des[k, i] = st.x_d[i] * delta[i] + force_mask[i] * st.x[i]
-                log.f[k, i] = st.F[i]
-                log.f_des[k, i] = F_d[i] * force_mask[i] + delta[i] * st.F[i]
-                log.X_e[k, i] = st.X_e[i]
-                log.F_e[k, i] = st.F_e[i]
+                log_xd[k, i] = x_d[i] * delta[i] + force_mask[i] * x[i]
+                log_f[k, i] = F[i]
+                log_fd[k, i] = F_d[i] * force_mask[i] + delta[i] * F[i]
+                log_Xe[k, i] = X_e[i]
+                log_Fe[k, i] = F_e[i]
             for j in range(nu):
-                log.tau[k, j] = min(max(mj.ctrl[j], mj.ctrl_lo[j]), mj.ctrl_hi[j])  # what the motors apply
-            log.normal_force[k] = fn
-            log.depth[k] = depth
+                log_tau[k, j] = min(max(ctrl[j], ctrl_lo[j]), ctrl_hi[j])  # what the motors apply
+            log_fn[k] = fn
+            log_depth[k] = depth
             mj_step2(m, d)
             t += dt  # mirrors MuJoCo's d->time += m->opt.timestep
-            rec.out.k[0] = k + 1
-        rec.out.t[0] = t
+            out_k[0] = k + 1
+        out_t[0] = t
 
     @njit
     def agent_step(rec, action) -> bool:
