@@ -314,6 +314,9 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         self._fk_iters = np.zeros(max(n_steps, 1), dtype=np.int64)
         self._fk_res = np.zeros(max(n_steps, 1))
         self._leg_err_max = 0.0
+        # Scratch of leg_length_error (pose rotation, J^-1 and Eq. 13 leg lengths at the true pose).
+        self._slide_qadr_i = self._slide_qadr.astype(np.int64)
+        self._leg_R, self._leg_Jinv, self._leg_q = np.zeros((3, 3)), np.zeros((6, 6)), np.zeros(6)
 
         super().__init__(
             model=model, delta=delta, law=law, nominal_gains=nominal, action_gains=self.action_gains,
@@ -434,10 +437,12 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         return qpos
 
     def leg_length_error(self) -> float:
-        """Largest ``|simulated leg length - Eq. 13 at the platform's pose|`` now (m)."""
-        self._measure_legs()
-        p, R = self._true_pose()
-        return float(np.abs(self._q_meas - self.platform.leg_lengths(p, R)).max())
+        """Largest ``|simulated leg length - Eq. 13 at the platform's pose|`` now (m); the measured
+        leg lengths are left in ``_q_meas`` (one compiled call: this runs on every ``step``)."""
+        plat = self.platform
+        return _leg_length_error(plat.base_points, plat.platform_points, plat.home_lengths, self.data.qpos,
+                                 self._slide_qadr_i, self._free_qadr, self._q_meas, self._leg_R, self._leg_Jinv,
+                                 self._leg_q)
 
     _extra_info = True
 
@@ -478,6 +483,23 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     @property
     def observation_layout(self) -> list[tuple[str, int, str]]:
         return list(self._obs_layout)
+
+
+@njit(cache=True)
+def _leg_length_error(M, N, home, qpos, slide_qadr, free_qadr, q_meas, R, Jinv, q_kin) -> float:
+    """Measured leg lengths (home + slide, into ``q_meas``) against Eq. 13 at the platform's true pose
+    read from ``qpos`` (position and unit quaternion): the largest difference (m)."""
+    for i in range(6):
+        q_meas[i] = home[i] + qpos[slide_qadr[i]]
+    w, x, y, z = qpos[free_qadr + 3], qpos[free_qadr + 4], qpos[free_qadr + 5], qpos[free_qadr + 6]
+    R[0, 0], R[0, 1], R[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    R[1, 0], R[1, 1], R[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    R[2, 0], R[2, 1], R[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    sense_kernel(M, N, qpos[free_qadr:free_qadr + 3], R, Jinv, q_kin)
+    err = 0.0
+    for i in range(6):
+        err = max(err, abs(q_meas[i] - q_kin[i]))
+    return err
 
 
 # The compiled step's hooks (envs/compiled.py): the Python hooks above, statement for statement.
