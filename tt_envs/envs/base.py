@@ -491,6 +491,7 @@ class TargetTrackEnv(gym.Env):
                                record("SensorState", noise=self._noise, bias=self._bias), st,
                                record("EpisodeLog", **self._log), cfg, self._out)
         self._action_shape = self.action_space.shape
+        self._gain_names, self._gain_vector = law.gain_names, law.gain_vector
         self._agent_step = self._compiled_entry(self._step_fns.agent_step, self._rec)
 
     @staticmethod
@@ -700,7 +701,7 @@ class TargetTrackEnv(gym.Env):
         info = {
             "time": self.data.time,
             "x": o.x.copy(), "x_des": o.x_des.copy(), "f": o.f.copy(), "f_des": o.f_des.copy(),
-            "selection": self.delta.copy(), "gains": self.law.gains,
+            "selection": self.delta.copy(), "gains": dict(zip(self._gain_names, self._gain_vector.tolist())),
             "reward_position": o.reward_position.item(), "reward_force": o.reward_force.item(),
             "in_contact": o.in_contact.item(), "contact_fraction": o.contact_fraction.item(),
             "max_normal_force": o.max_normal_force.item(),

@@ -76,11 +76,11 @@ _CACHE: dict[tuple[Callable, ...], CompiledStep] = {}
 # so numba cannot cache them on disk; they compile once per process.
 
 
-@njit
-def observe(rec) -> None:
-    """The observation vector (layout: ``TargetTrackEnv._observation_layout``) into ``rec.out.obs``,
-    float32; non-finite entries (a diverged state) become 0 or +-1e6."""
-    mj, st, task, act, out, log = rec.mj, rec.state, rec.task, rec.act, rec.out, rec.log
+# The step's parts take the records they need (inlined into the step, so passing them costs nothing);
+# only the entry points read them from the StepRecord, once per call: every read of a struct field
+# takes (and later drops) a reference to each array in it.
+@njit(inline="always")
+def _observe(mj, st, task, act, out, log, cfg) -> None:
     obs = out.obs
     n = task.delta.size
     k = max(out.k[0] - 1, 0)
@@ -104,7 +104,7 @@ def observe(rec) -> None:
     ph = phase_angle(task.traj_kind, task.traj_params, t)
     obs[i] = math.sin(ph)
     obs[i + 1] = math.cos(ph)
-    obs[i + 2] = t / rec.cfg.episode_length
+    obs[i + 2] = t / cfg.episode_length
     for j in range(3):
         obs[i + 3 + j] = task.command[j]
     i += 6
@@ -118,6 +118,13 @@ def observe(rec) -> None:
 
 
 @njit
+def observe(rec) -> None:
+    """The observation vector (layout: ``TargetTrackEnv._observation_layout``) into ``rec.out.obs``,
+    float32; non-finite entries (a diverged state) become 0 or +-1e6."""
+    _observe(rec.mj, rec.state, rec.task, rec.act, rec.out, rec.log, rec.cfg)
+
+
+@njit(inline="always")
 def apply_action(act, law) -> None:
     """What ``act.a`` (already checked and clipped) drives: gains ``K0 10^(a decades)``, a residual
     torque ``a scale`` on top of the law, or the motor torque ``a scale`` alone."""
@@ -132,11 +139,10 @@ def apply_action(act, law) -> None:
             act.tau_offset[i] = a[i] * act.scale[i]
 
 
-@njit
-def finish_step(rec, k0: int, k1: int) -> None:
+@njit(inline="always")
+def finish_step(mj, cfg, out, log, task, k0: int, k1: int) -> None:
     """Reward terms, peak normal force, contact fraction, divergence and force-limit checks over the
-    physics steps ``[k0, k1)`` just run, into ``rec.out`` (same rules as the Python step)."""
-    mj, cfg, out, log, task = rec.mj, rec.cfg, rec.out, rec.log, rec.task
+    physics steps ``[k0, k1)`` just run, into ``out`` (same rules as the Python step)."""
     n = task.delta.size
     fn_max = 0.0
     n_contact = 0
@@ -212,10 +218,8 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
     if key in _CACHE:
         return _CACHE[key]
 
-    @njit
-    def physics(rec, k0: int, k1: int) -> None:
-        mj, rob, task, law, act, sens, st, log, cfg = (rec.mj, rec.robot, rec.task, rec.law, rec.act, rec.sensor,
-                                                         rec.state, rec.log, rec.cfg)
+    @njit(inline="always")
+    def physics(mj, rob, task, law, act, sens, st, log, cfg, out, k0: int, k1: int) -> None:
         # Every array the loop touches is bound once here: reading a record's field inside the loop
         # would take (and drop) a reference to it on every physics step.
         m, d = mj.m, mj.d
@@ -234,7 +238,7 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
         tool_body, dist_body = mj.tool_body, mj.dist_body
         log_t, log_x, log_xd, log_f, log_fd = log.t, log.x, log.x_des, log.f, log.f_des
         log_Xe, log_Fe, log_tau, log_fn, log_depth = log.X_e, log.F_e, log.tau, log.normal_force, log.depth
-        out_k, out_t = rec.out.k, rec.out.t
+        out_k, out_t = out.k, out.t
         n = delta.size
         nu = tau.size
         t = out_t[0]
@@ -303,16 +307,17 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
         for i in range(action.size):
             if not math.isfinite(action[i]):
                 return False
-        a = rec.act.a
+        mj, rob, task, law, act, sens, st, log, cfg, out = (rec.mj, rec.robot, rec.task, rec.law, rec.act,
+                                                              rec.sensor, rec.state, rec.log, rec.cfg, rec.out)
+        a = act.a
         for i in range(action.size):
             a[i] = min(max(action[i], -1.0), 1.0)
-        out = rec.out
-        apply_action(rec.act, rec.law)
+        apply_action(act, law)
         k0 = out.k[0]
-        k1 = min(k0 + rec.cfg.frame_skip, rec.cfg.n_physics)
-        physics(rec, k0, k1)
-        finish_step(rec, k0, k1)
-        observe(rec)
+        k1 = min(k0 + cfg.frame_skip, cfg.n_physics)
+        physics(mj, rob, task, law, act, sens, st, log, cfg, out, k0, k1)
+        finish_step(mj, cfg, out, log, task, k0, k1)
+        _observe(mj, st, task, act, out, log, cfg)
         return True
 
     step = _CACHE[key] = CompiledStep(agent_step=agent_step, observe=observe)
