@@ -4,9 +4,9 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test eval lint clean
+.PHONY: setup test eval lint clean postgres
 
-setup: $(STAMP)
+setup: $(STAMP) postgres
 
 # torch==2.13.0 is the CPU wheel served locally; installing it first stops SB3 from pulling a CUDA build.
 $(STAMP): pyproject.toml
@@ -16,7 +16,15 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -e ".[train,dev,video]"
 	touch $(STAMP)
 
-test: $(STAMP)
+# The scale-out tests start a throw-away PostgreSQL server (tests/pgserver.py): install the Debian package
+# if it is missing (as root, as in CI); a non-root user without it gets a note, and those tests skip outside CI.
+postgres:
+	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || command -v initdb >/dev/null 2>&1 || \
+	{ if [ "$$(id -u)" = 0 ]; then \
+	    apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends postgresql; \
+	  else echo "make: PostgreSQL is not installed (as root: apt-get install postgresql)"; fi; }
+
+test: $(STAMP) postgres
 	$(PY) -m ruff check .
 	$(PY) -m pytest
 

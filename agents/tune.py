@@ -24,10 +24,12 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import math
+import os
 import sys
 import time
 import warnings
 from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +37,7 @@ import numpy as np
 
 from agents.config import ConfigError, load_config, read_yaml, yaml_dump
 from agents.envs import EnvFactory, env_properties, without_randomize
+from agents.storage import DEFAULT_GRACE_S, DEFAULT_HEARTBEAT_S, DEFAULT_MAX_RETRY
 
 DEFAULT_EPISODES_PER_TRIAL = 8
 GAINS_KEYS_REQUIRED = ("robot", "env_id", "controller", "gains", "env_kwargs", "source", "budget_episodes",
@@ -51,9 +54,10 @@ def _init_worker(env_id: str, env_kwargs: dict[str, Any]) -> None:
     _WORKER_ENV = EnvFactory(env_id, env_kwargs)()
 
 
-def run_episode(env: Any, action: np.ndarray, seed: int) -> float:
-    """One episode holding ``action``; returns its cost (``episode_metrics["cost"]``, else -return)."""
-    env.reset(seed=int(seed))
+def run_episode(env: Any, action: np.ndarray, seed: int, options: dict[str, Any] | None = None) -> float:
+    """One episode holding ``action`` (reset with ``options``: a pinned scenario); returns its cost
+    (``episode_metrics["cost"]``, else -return)."""
+    env.reset(seed=int(seed), options=options)
     total = 0.0
     while True:
         _, reward, terminated, truncated, info = env.step(action)
@@ -62,8 +66,8 @@ def run_episode(env: Any, action: np.ndarray, seed: int) -> float:
             return float(info.get("episode_metrics", {}).get("cost", -total))
 
 
-def _worker_episode(task: tuple[np.ndarray, int]) -> float:
-    return run_episode(_WORKER_ENV, task[0], task[1])
+def _worker_episode(task: tuple[np.ndarray, int, dict[str, Any] | None]) -> float:
+    return run_episode(_WORKER_ENV, task[0], task[1], task[2])
 
 
 class EpisodeRunner:
@@ -81,11 +85,12 @@ class EpisodeRunner:
             self.pool = None
             self.env = EnvFactory(env_id, env_kwargs)()
 
-    def costs(self, action: np.ndarray, seeds: Sequence[int]) -> list[float]:
-        tasks = [(action, int(s)) for s in seeds]
+    def costs(self, action: np.ndarray, seeds: Sequence[int], options: dict[str, Any] | None = None
+              ) -> list[float]:
+        tasks = [(action, int(s), options) for s in seeds]
         if self.pool is not None:
             return list(self.pool.map(_worker_episode, tasks, chunksize=max(1, len(tasks) // self.workers)))
-        return [run_episode(self.env, a, s) for a, s in tasks]
+        return [run_episode(self.env, *t) for t in tasks]
 
     def close(self) -> None:
         if self.pool is not None:
@@ -112,105 +117,276 @@ def training_seeds(seed: int, n: int) -> list[int]:
     return [int(s) for s in rng.integers(1_000_000, 2**31 - 1, size=n)]
 
 
-def choose_sampler(name: str, seed: int):
-    """(sampler, name actually used). CMA-ES needs the ``cmaes`` package; without it, TPE."""
-    import optuna
-
-    if name == "cmaes":
-        if importlib.util.find_spec("cmaes") is None:
-            warnings.warn("tt-tune: the 'cmaes' package is not installed (pip install cmaes); using TPE instead",
-                          stacklevel=2)
-            name = "tpe"
-        else:
-            # Optuna's defaults start at the centre of the box, m = 0 (the paper's gains), with sigma
-            # a sixth of its width (gain_decades / 3); they are what we want (x0, sigma0 are deprecated).
-            return optuna.samplers.CmaEsSampler(seed=seed), "cmaes"
-    return optuna.samplers.TPESampler(seed=seed, multivariate=True), "tpe"
-
-
 # ------------------------------------------------------------------ search
-def tune(cfg: dict[str, Any], *, budget: int, per_trial: int, sampler_name: str, seed: int, out: Path,
-         workers: int = 1, scenarios: str = "fixed", quiet: bool = False, config_path: str | None = None
-         ) -> dict[str, Any]:
-    """Run the search and write ``out`` (gains YAML) and ``out``'s ``.trials.json``; returns the gains doc."""
-    import optuna
-    from tqdm import tqdm
+@dataclass(frozen=True)
+class TuneSettings:
+    """Everything that defines a search; stored on the study (``agents.storage.SETTINGS_ATTR``) so that every
+    worker that joins it searches the same thing (a worker with other settings is refused)."""
 
-    from baselines.io import atomic_write_json, atomic_write_text
+    robot: str
+    env_id: str
+    controller: str
+    env_kwargs: dict[str, Any]  # action_mode gains, agent_dt = episode_length; randomize as the config's
+    gain_names: list[str]
+    nominal_gains: dict[str, float]
+    gain_decades: float
+    episodes_per_trial: int
+    scenarios: str  # "fixed" or "fresh"
+    seed: int  # of the scenario stream (training_seeds), and of the sampler in a one-process search
+    sampler: str  # the one used ("cmaes" or "tpe")
+    n_trials: int  # the study's budget in COMPLETE trials
+    config: str  # where the settings came from (not compared: other machines may keep it elsewhere)
+    sampler_requested: str = ""  # not compared
+    scenario: dict[str, Any] | None = None  # tt-oracle: {"set", "index", "name", "values", "seed"}
+    kind: str = "tt-tune"
 
+    #: Keys two workers may differ in.
+    NOT_COMPARED = ("config", "sampler_requested")
+
+    @property
+    def params(self) -> list[str]:
+        return [f"log10_{n}" for n in self.gain_names]
+
+    @property
+    def budget_episodes(self) -> int:
+        return self.n_trials * self.episodes_per_trial
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], where: str) -> TuneSettings:
+        if d.get("kind") != "tt-tune":
+            raise ConfigError(f"{where} is a {d.get('kind')!r} study, not a tt-tune one")
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+
+def prepare_settings(cfg: dict[str, Any], *, budget: int, per_trial: int, sampler_name: str, seed: int,
+                     scenarios: str = "fixed", config_path: str | None = None,
+                     env_kwargs: Mapping[str, Any] | None = None, scenario: dict[str, Any] | None = None
+                     ) -> TuneSettings:
+    """Check a search request and resolve it (env built once, nothing simulated); raises ConfigError."""
     env_id = cfg["env_id"]
-    kwargs = dict(cfg["env_kwargs"])
+    kwargs = dict(cfg["env_kwargs"] if env_kwargs is None else env_kwargs)
     if kwargs.get("action_mode", "gains") != "gains":
         raise ConfigError(f"tt-tune searches constant gains: the config's env_kwargs.action_mode must be 'gains', "
                           f"got {kwargs['action_mode']!r}")
+    if scenarios not in ("fixed", "fresh"):
+        raise ConfigError(f"--scenarios={scenarios!r} must be 'fixed' or 'fresh'")
     kwargs["action_mode"] = "gains"
     props = env_properties(env_id, kwargs)
     kwargs["agent_dt"] = props["episode_length"]  # one decision per episode
-    robot = robot_of(env_id)
     n_trials = budget // per_trial
     if n_trials < 1:
         raise ConfigError(f"budget of {budget} episodes is less than one trial of {per_trial} episodes")
-    names = props["action_gains"]
-    decades = props["gain_decades"]
-    nominal = props["nominal_gains"]
-    params = [f"log10_{n}" for n in names]
-    sampler, used = choose_sampler(sampler_name, seed)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(direction="minimize", sampler=sampler)
-    if used == "tpe":
-        study.enqueue_trial({p: 0.0 for p in params})  # the paper's gains are the first point
-    seeds_all = training_seeds(seed, per_trial if scenarios == "fixed" else n_trials * per_trial)
+    return TuneSettings(
+        robot=robot_of(env_id), env_id=env_id, controller=props["controller"], env_kwargs=kwargs,
+        gain_names=list(props["action_gains"]), nominal_gains=dict(props["nominal_gains"]),
+        gain_decades=float(props["gain_decades"]), episodes_per_trial=int(per_trial), scenarios=scenarios,
+        seed=int(seed), sampler=sampler_used(sampler_name), n_trials=int(n_trials),
+        config=str(config_path or cfg["name"]), sampler_requested=sampler_name, scenario=scenario)
 
-    runner = EpisodeRunner(env_id, kwargs, workers)
-    history: list[dict[str, Any]] = []
-    t0 = time.perf_counter()
-    bar = tqdm(total=n_trials, desc=f"tt-tune {robot}", unit="trial", disable=quiet, dynamic_ncols=True,
-               mininterval=0.2 if sys.stderr.isatty() else 10.0)
-    try:
-        for i in range(n_trials):
-            trial = study.ask({p: optuna.distributions.FloatDistribution(-decades, decades) for p in params})
-            m = np.array([trial.params[p] for p in params])
-            action = (m / decades).astype(np.float32)
-            seeds = seeds_all[:per_trial] if scenarios == "fixed" else seeds_all[i * per_trial:(i + 1) * per_trial]
-            costs = runner.costs(action, seeds)
-            value = float(np.mean(costs))
-            if not math.isfinite(value):
-                value = 1e12
-            study.tell(trial, value)
-            history.append({"number": trial.number, "log10_multipliers": dict(zip(names, m.tolist(), strict=True)),
-                            "gains": {n: nominal[n] * 10.0 ** m[j] for j, n in enumerate(names)},
-                            "objective": value, "costs": costs, "seeds": seeds})
-            bar.update(1)
+
+def sampler_used(name: str) -> str:
+    """The sampler a request gets: CMA-ES needs the ``cmaes`` package; without it, TPE (with a warning)."""
+    if name not in ("cmaes", "tpe"):
+        raise ConfigError(f"--sampler={name!r} must be 'cmaes' or 'tpe'")
+    if name == "cmaes" and importlib.util.find_spec("cmaes") is None:
+        warnings.warn("tt-tune: the 'cmaes' package is not installed (pip install cmaes); using TPE instead",
+                      stacklevel=2)
+        return "tpe"
+    return name
+
+
+def make_sampler(used: str, seed: int):
+    import optuna
+
+    if used == "cmaes":
+        # Optuna's defaults start at the centre of the box, m = 0 (the paper's gains), with sigma
+        # a sixth of its width (gain_decades / 3); they are what we want (x0, sigma0 are deprecated).
+        # In a shared study the sampler rebuilds the CMA state from the storage's trials on every
+        # ask, so workers on other machines continue one search.
+        return optuna.samplers.CmaEsSampler(seed=seed)
+    return optuna.samplers.TPESampler(seed=seed, multivariate=True)
+
+
+def choose_sampler(name: str, seed: int):
+    """(sampler, name actually used). CMA-ES needs the ``cmaes`` package; without it, TPE."""
+    used = sampler_used(name)
+    return make_sampler(used, seed), used
+
+
+def trial_seeds(settings: TuneSettings, trial: Any) -> list[int]:
+    """The scenario seeds of a trial: the same ``M`` for every trial (fixed), or the ``M`` of its slot in
+    the stream (fresh; a retried trial keeps its original's slot, so it evaluates the same episodes)."""
+    m = settings.episodes_per_trial
+    if settings.scenario is not None:
+        return [int(settings.scenario["seed"])] * m
+    if settings.scenarios == "fixed":
+        return training_seeds(settings.seed, m)
+    from agents.storage import system_attrs
+
+    slot = int(system_attrs(trial).get("failed_trial", trial.number))
+    return training_seeds(settings.seed, (slot + 1) * m)[slot * m:]
+
+
+def make_objective(settings: TuneSettings, runner: EpisodeRunner):
+    """``trial -> mean cost`` of its gains over its scenario seeds (costs and seeds kept as user attrs)."""
+    decades = settings.gain_decades
+    options = None if settings.scenario is None else {"scenario": dict(settings.scenario["values"])}
+
+    def objective(trial: Any) -> float:
+        from agents.storage import mid_trial
+
+        m = np.array([trial.suggest_float(p, -decades, decades) for p in settings.params])
+        mid_trial(trial)
+        action = (m / decades).astype(np.float32)
+        seeds = trial_seeds(settings, trial)
+        costs = runner.costs(action, seeds, options)
+        value = float(np.mean(costs))
+        trial.set_user_attr("costs", [float(c) for c in costs])
+        trial.set_user_attr("seeds", seeds)
+        return value if math.isfinite(value) else 1e12
+
+    return objective
+
+
+def _enqueue_nominal(settings: TuneSettings, study: Any) -> None:
+    """TPE's first point is the paper's gains (CMA-ES starts at them anyway); run once, by the creator."""
+    if settings.sampler == "tpe":
+        study.enqueue_trial({p: 0.0 for p in settings.params}, user_attrs={"nominal": True})
+
+
+def run_search(settings: TuneSettings, *, storage: Any = None, study_name: str = "tt-tune", workers: int = 1,
+               quiet: bool = False, local_index: int | None = None, sampler_seed: int | None = None,
+               desc: str | None = None) -> Any:
+    """Create or join the study and work on it until it holds ``settings.n_trials`` COMPLETE trials.
+
+    ``storage=None`` is an in-memory study (one process, today's tt-tune). Returns the study. Every check
+    (settings against the study's) happens before the first episode.
+    """
+    import optuna
+    from tqdm import tqdm
+
+    from agents.storage import counts, create_or_join, run_worker
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    if storage is None:
+        storage = optuna.storages.InMemoryStorage()
+    if sampler_seed is None:
+        sampler_seed = settings.seed
+    sampler = make_sampler(settings.sampler, sampler_seed)
+
+    study, _ = create_or_join(storage, study_name, settings.to_dict(), sampler=sampler,
+                              on_create=lambda s: _enqueue_nominal(settings, s), ignore=TuneSettings.NOT_COMPARED)
+    runner = EpisodeRunner(settings.env_id, settings.env_kwargs, workers)
+    bar = tqdm(total=settings.n_trials, desc=desc or f"tt-tune {settings.robot}", unit="trial", disable=quiet,
+               dynamic_ncols=True, mininterval=0.2 if sys.stderr.isatty() else 10.0)
+
+    def on_trial(study: Any, _report: Any) -> None:
+        bar.n = min(counts(study).complete, settings.n_trials)
+        try:
             bar.set_postfix(best=f"{study.best_value:.4g}", refresh=False)
+        except ValueError:  # no COMPLETE trial yet
+            pass
+        bar.refresh()
+
+    try:
+        on_trial(study, None)
+        run_worker(study, make_objective(settings, runner), budget=settings.n_trials, local_index=local_index,
+                   on_trial=on_trial)
     finally:
         bar.close()
         runner.close()
-    best = min(history, key=lambda h: h["objective"])
-    gains_doc: dict[str, Any] = {
-        "robot": robot, "env_id": env_id, "controller": props["controller"],
-        "gains": {n: float(v) for n, v in best["gains"].items()},
-        "env_kwargs": without_randomize(kwargs),
-        "source": f"tt-tune ({used}, {n_trials} trials x {per_trial} training episodes, {scenarios} scenarios, "
-                  f"seed {seed}) on {config_path or cfg['name']}",
-        "budget_episodes": n_trials * per_trial,
-        "objective": float(best["objective"]),
-        "sampler": used, "seed": int(seed),
-        "sampler_requested": sampler_name,
-        "log10_multipliers": {n: float(v) for n, v in best["log10_multipliers"].items()},
-        "gain_decades": decades,
-        "episodes_per_trial": per_trial, "n_trials": n_trials, "scenarios": scenarios,
-        "config": config_path or cfg["name"], "best_trial": int(best["number"]),
-        "wall_time_s": time.perf_counter() - t0,
+    return study
+
+
+def trial_record(settings: TuneSettings, t: Any) -> dict[str, Any]:
+    """One COMPLETE trial as the trials JSON lists it."""
+    m = {n: float(t.params[p]) for n, p in zip(settings.gain_names, settings.params, strict=True)}
+    rec = {"number": t.number, "log10_multipliers": m,
+           "gains": {n: settings.nominal_gains[n] * 10.0 ** m[n] for n in settings.gain_names},
+           "objective": float(t.value), "costs": t.user_attrs.get("costs"), "seeds": t.user_attrs.get("seeds")}
+    if "worker" in t.user_attrs:
+        rec["worker"] = t.user_attrs["worker"]
+    if "failed_trial" in t.system_attrs:
+        rec["retry_of"] = t.system_attrs["retry_history"]
+    return rec
+
+
+def gains_document(settings: TuneSettings, study: Any, *, storage_display: str | None = None) -> dict[str, Any]:
+    """The gains YAML's mapping from the study's best COMPLETE trial (what ``load_gains`` reads)."""
+    from optuna.trial import TrialState
+
+    done = sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number)
+    if not done:
+        raise ConfigError(f"study {study.study_name!r} has no COMPLETE trial yet: nothing to export")
+    best = min(done, key=lambda t: (t.value, t.number))
+    rec = trial_record(settings, best)
+    n = len(done)
+    partial = "" if n >= settings.n_trials else f", partial: {n} of {settings.n_trials} trials"
+    where = settings.config
+    if settings.scenario is not None:
+        where = f"held-out scenario {settings.scenario['name']} of {settings.scenario['set']} ({where})"
+    study_part = f", study {study.study_name} on {storage_display}" if storage_display else ""
+    starts = [t.datetime_start for t in study.get_trials(deepcopy=False) if t.datetime_start is not None]
+    ends = [t.datetime_complete for t in done if t.datetime_complete is not None]
+    doc: dict[str, Any] = {
+        "robot": settings.robot, "env_id": settings.env_id, "controller": settings.controller,
+        "gains": {k: float(v) for k, v in rec["gains"].items()},
+        "env_kwargs": without_randomize(settings.env_kwargs),
+        "source": f"tt-tune ({settings.sampler}, {n} trials x {settings.episodes_per_trial} training episodes, "
+                  f"{settings.scenarios} scenarios, seed {settings.seed}{partial}) on {where}{study_part}",
+        "budget_episodes": n * settings.episodes_per_trial,
+        "objective": float(best.value),
+        "sampler": settings.sampler, "seed": int(settings.seed),
+        "sampler_requested": settings.sampler_requested or settings.sampler,
+        "log10_multipliers": rec["log10_multipliers"],
+        "gain_decades": settings.gain_decades,
+        "episodes_per_trial": settings.episodes_per_trial, "n_trials": n, "scenarios": settings.scenarios,
+        "config": settings.config, "best_trial": int(best.number),
+        "wall_time_s": (max(ends) - min(starts)).total_seconds() if ends and starts else 0.0,
     }
-    if used == "tpe":
-        gains_doc["objective_nominal"] = float(history[0]["objective"])
+    nominal = [t for t in done if t.user_attrs.get("nominal")]
+    if nominal:
+        doc["objective_nominal"] = float(nominal[0].value)
+    return doc
+
+
+def export_gains(settings: TuneSettings, study: Any, out: Path, *, storage_display: str | None = None
+                 ) -> dict[str, Any]:
+    """Write ``out`` (gains YAML) and its ``.trials.json`` atomically from the study; returns the gains doc."""
+    from optuna.trial import TrialState
+
+    from baselines.io import atomic_write_json, atomic_write_text
+
+    doc = gains_document(settings, study, storage_display=storage_display)
+    all_trials = study.get_trials(deepcopy=False)
+    done = sorted((t for t in all_trials if t.state == TrialState.COMPLETE), key=lambda t: t.number)
     header = ("# Constant gains found by tt-tune (agents/tune.py); gains are absolute, passed as the env's gains=.\n"
               "# objective: mean cost (-return) of the best trial on its training scenarios, not the held-out set.\n")
-    atomic_write_text(out, header + yaml_dump(gains_doc))
-    atomic_write_json(trials_path(out), {"gains_file": out.name, "sampler": used, "seed": seed,
-                                         "episodes_per_trial": per_trial, "scenarios": scenarios,
-                                         "param_names": names, "nominal_gains": nominal, "trials": history})
-    return gains_doc
+    atomic_write_text(out, header + yaml_dump(doc))
+    states = {s.name: sum(t.state == s for t in all_trials) for s in TrialState}
+    atomic_write_json(trials_path(out), {"gains_file": out.name, "sampler": settings.sampler, "seed": settings.seed,
+                                         "episodes_per_trial": settings.episodes_per_trial,
+                                         "scenarios": settings.scenarios, "param_names": settings.gain_names,
+                                         "nominal_gains": settings.nominal_gains,
+                                         "study": {"name": study.study_name, "storage": storage_display,
+                                                   "trial_states": states},
+                                         "trials": [trial_record(settings, t) for t in done]})
+    return doc
+
+
+def tune(cfg: dict[str, Any], *, budget: int, per_trial: int, sampler_name: str, seed: int, out: Path,
+         workers: int = 1, scenarios: str = "fixed", quiet: bool = False, config_path: str | None = None
+         ) -> dict[str, Any]:
+    """Run a one-process search (in-memory study) and write ``out`` (gains YAML) and ``out``'s
+    ``.trials.json``; returns the gains doc."""
+    settings = prepare_settings(cfg, budget=budget, per_trial=per_trial, sampler_name=sampler_name, seed=seed,
+                                scenarios=scenarios, config_path=config_path)
+    study = run_search(settings, workers=workers, quiet=quiet)
+    return export_gains(settings, study, out)
 
 
 def trials_path(out: Path) -> Path:
@@ -276,8 +452,8 @@ def load_gains(path: str | Path, *, check_env: bool = True) -> dict[str, Any]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="tt-tune", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    p.add_argument("--config", type=Path, required=True, help="a training config (configs/train/NAME.yaml), "
-                                                              "action_mode gains")
+    p.add_argument("--config", type=Path, default=None, help="a training config (configs/train/NAME.yaml), "
+                                                             "action_mode gains (required except with --export)")
     p.add_argument("--episodes", type=int, default=None, help="budget in simulated episodes")
     p.add_argument("--budget-from", type=Path, default=None, metavar="SUMMARY",
                    help="take the budget from a run's train_summary.json ('episodes')")
@@ -289,12 +465,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenarios", choices=("fixed", "fresh"), default=None,
                    help="same M training scenarios every trial (default) or new ones per trial")
     p.add_argument("--seed", type=int, default=None, help="default: the config's seed")
-    p.add_argument("--workers", type=int, default=None, help="episode worker processes (default: the config's "
-                                                             "n_envs)")
+    p.add_argument("--workers", type=int, default=None, help="episode worker processes of each trial (default: the "
+                                                             "config's n_envs; 1 with --study-workers > 1)")
     p.add_argument("--env-kwargs", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
                    help="override env keywords")
     p.add_argument("--out", type=Path, default=None, help="gains YAML (default: runs/tuned/ROBOT.yaml)")
     p.add_argument("--quiet", action="store_true")
+    s = p.add_argument_group("shared study (scale-out; see the README's Scale out)")
+    s.add_argument("--storage", default=None, metavar="URL",
+                   help="postgresql://USER@HOST:PORT/DB (many hosts) or journal:PATH (one host): every tt-tune "
+                        "given the same --storage and --study-name joins one study and its budget")
+    s.add_argument("--study-name", default=None, metavar="NAME", help="the study to create or join")
+    s.add_argument("--study-workers", type=int, default=1, metavar="N",
+                   help="start N local worker processes on the study (each runs whole trials; --workers are the "
+                        "episode processes inside one trial)")
+    s.add_argument("--export", action="store_true",
+                   help="only write --out from the study's best trial so far (no --config needed), then exit")
+    s.add_argument("--heartbeat-interval", type=int, default=DEFAULT_HEARTBEAT_S, metavar="S",
+                   help=f"seconds between a running trial's heartbeats (default {DEFAULT_HEARTBEAT_S})")
+    s.add_argument("--grace-period", type=int, default=DEFAULT_GRACE_S, metavar="S",
+                   help=f"a running trial without heartbeat for S seconds is failed and retried (default "
+                        f"{DEFAULT_GRACE_S})")
+    s.add_argument("--max-retry", type=int, default=DEFAULT_MAX_RETRY, metavar="N",
+                   help=f"retries of one trial whose workers died (default {DEFAULT_MAX_RETRY})")
+    # Set by --study-workers for its children only.
+    s.add_argument("--worker-index", type=int, default=None, help=argparse.SUPPRESS)
+    s.add_argument("--no-export", action="store_true", help=argparse.SUPPRESS)
     return p
 
 
@@ -318,23 +514,123 @@ def _budget(args: argparse.Namespace, cfg: dict[str, Any]) -> int:
     return budget
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def _open_study_storage(args: argparse.Namespace):
+    from agents.storage import StorageError, open_storage, parse_storage
+
+    if args.study_name is None:
+        raise StorageError("--storage needs --study-name NAME (the study every worker joins)")
+    spec = parse_storage(args.storage)
+    return spec, open_storage(spec, heartbeat_interval=args.heartbeat_interval, grace_period=args.grace_period,
+                              max_retry=args.max_retry)
+
+
+def _export_only(args: argparse.Namespace) -> int:
+    from agents.storage import StorageError, load_existing, wait_for_settings
+
+    if args.storage is None:
+        raise StorageError("--export reads a shared study: give --storage URL and --study-name NAME")
+    spec, storage = _open_study_storage(args)
+    study = load_existing(storage, args.study_name)
+    settings = TuneSettings.from_dict(wait_for_settings(study, 0.0), f"study {args.study_name!r}")
+    out = args.out or Path("runs") / "tuned" / f"{settings.robot}.yaml"
+    doc = export_gains(settings, study, out, storage_display=str(spec))
+    print(f"tt-tune: study {args.study_name!r}: best of {doc['n_trials']} COMPLETE trials (of "
+          f"{settings.n_trials}), objective {doc['objective']:.4g} -> {out}")
+    print(yaml_dump({"gains": doc["gains"]}), end="")
+    return 0
+
+
+def _child_argv(argv: list[str], index: int) -> list[str]:
+    """A local study worker's command line: the parent's, one worker, no export (the parent exports)."""
+    return [sys.executable, "-m", "agents.tune", *argv, "--study-workers", "1", "--worker-index", str(index),
+            "--no-export", "--quiet"]
+
+
+def _run_local_workers(argv: list[str], n: int, settings: TuneSettings, study: Any, quiet: bool) -> list[int]:
+    """Start ``n`` worker processes on the study, show its progress until they end; their return codes."""
+    import subprocess
+
+    from tqdm import tqdm
+
+    from agents.storage import counts
+
+    procs = [subprocess.Popen(_child_argv(argv, i)) for i in range(n)]
+    bar = tqdm(total=settings.n_trials, desc=f"tt-tune {settings.robot} x{n}", unit="trial", disable=quiet,
+               dynamic_ncols=True, mininterval=0.5 if sys.stderr.isatty() else 10.0)
     try:
+        while any(p.poll() is None for p in procs):
+            bar.n = min(counts(study).complete, settings.n_trials)
+            bar.refresh()
+            time.sleep(1.0)
+    except KeyboardInterrupt:  # the terminal sent SIGINT to the children too; wait for them
+        for p in procs:
+            p.wait()
+        raise
+    finally:
+        bar.n = min(counts(study).complete, settings.n_trials)
+        bar.close()
+    return [p.returncode for p in procs]
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    from agents.storage import counts
+
+    try:
+        if args.export:
+            return _export_only(args)
+        if args.config is None:
+            raise ConfigError("--config is required (except with --export)")
+        if args.study_workers < 1:
+            raise ConfigError(f"--study-workers={args.study_workers} must be >= 1")
+        if args.storage is None and (args.study_workers > 1 or args.study_name is not None):
+            raise ConfigError("--study-workers > 1 and --study-name need --storage URL (a study that processes "
+                              "share: postgresql://... or journal:PATH)")
         cfg = load_config(args.config, [f"env_kwargs.{kv}" for kv in args.env_kwargs])
         budget = _budget(args, cfg)
         per_trial = args.episodes_per_trial or cfg["tune"].get("episodes_per_trial", DEFAULT_EPISODES_PER_TRIAL)
         if per_trial < 1:
             raise ConfigError(f"--episodes-per-trial={per_trial} must be >= 1")
-        workers = args.workers or cfg["n_envs"]
+        workers = args.workers or (cfg["n_envs"] if args.study_workers == 1 else 1)
         if workers < 1:
             raise ConfigError(f"--workers={workers} must be >= 1")
-        out = args.out or Path("runs") / "tuned" / f"{robot_of(cfg['env_id'])}.yaml"
-        doc = tune(cfg, budget=budget, per_trial=per_trial,
-                   sampler_name=args.sampler or cfg["tune"].get("sampler", "cmaes"),
-                   seed=cfg["seed"] if args.seed is None else args.seed, out=out, workers=workers,
-                   scenarios=args.scenarios or cfg["tune"].get("scenarios", "fixed"), quiet=args.quiet,
-                   config_path=str(args.config))
+        seed = cfg["seed"] if args.seed is None else args.seed
+        settings = prepare_settings(cfg, budget=budget, per_trial=per_trial,
+                                    sampler_name=args.sampler or cfg["tune"].get("sampler", "cmaes"), seed=seed,
+                                    scenarios=args.scenarios or cfg["tune"].get("scenarios", "fixed"),
+                                    config_path=str(args.config))
+        out = args.out or Path("runs") / "tuned" / f"{settings.robot}.yaml"
+        if args.storage is None:
+            study = run_search(settings, workers=workers, quiet=args.quiet)
+            doc = export_gains(settings, study, out)
+        else:
+            spec, storage = _open_study_storage(args)
+            if args.study_workers > 1:
+                from agents.storage import create_or_join
+
+                # Create or check the study here, so a bad request fails once, before any worker starts.
+                study, _ = create_or_join(storage, args.study_name, settings.to_dict(),
+                                          ignore=TuneSettings.NOT_COMPARED,
+                                          on_create=lambda s: _enqueue_nominal(settings, s))
+                codes = _run_local_workers(argv, args.study_workers, settings, study, args.quiet)
+                for i, rc in enumerate(codes):
+                    if rc:
+                        print(f"tt-tune: study worker {i} " + (f"was killed by signal {-rc}" if rc < 0 else
+                                                                 f"exited with status {rc}"), file=sys.stderr)
+            else:
+                # Workers on one study draw different points: the sampler's seed is this process's own.
+                sampler_seed = int(np.random.SeedSequence([seed, os.getpid(), time.time_ns()]).generate_state(1)[0])
+                study = run_search(settings, storage=storage, study_name=args.study_name, workers=workers,
+                                   quiet=args.quiet, local_index=args.worker_index, sampler_seed=sampler_seed)
+            c = counts(study)
+            if c.complete < settings.n_trials:
+                print(f"tt-tune: study {args.study_name!r} has {c.complete} of {settings.n_trials} COMPLETE trials; "
+                      "run the same command again to continue it", file=sys.stderr)
+                return 1
+            if args.no_export:
+                return 0
+            doc = export_gains(settings, study, out, storage_display=str(spec))
     except ConfigError as exc:
         print(f"tt-tune: {exc}", file=sys.stderr)
         return 2
