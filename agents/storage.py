@@ -537,3 +537,39 @@ def run_worker(study, objective: Callable[[Any], float], *, budget: int, poll_s:
         if _HOOKS.stop_after and finished and report.completed >= _HOOKS.stop_after:
             report.stopped_by_hook = True
             return report
+
+
+# ------------------------------------------------------------------ local workers
+def run_local_workers(module: str, argv: list[str], n: int, *, total: int, done: Callable[[], int], desc: str,
+                      quiet: bool = False) -> list[int]:
+    """``--study-workers N``: start ``n`` processes ``python -m module ARGV --study-workers 1 --worker-index I
+    --no-export --quiet`` on one study, show the study's progress (``done()`` of ``total``) until they all
+    end, and say which ended badly. Returns their exit codes. A worker that dies leaves its trial to the
+    others (heartbeat, retry); the parent then exports or summarises."""
+    import subprocess
+    import sys
+
+    from tqdm import tqdm
+
+    procs = [subprocess.Popen([sys.executable, "-m", module, *argv, "--study-workers", "1", "--worker-index", str(i),
+                               "--no-export", "--quiet"]) for i in range(n)]
+    bar = tqdm(total=total, desc=f"{desc} x{n}", unit="trial", disable=quiet, dynamic_ncols=True,
+               mininterval=0.5 if sys.stderr.isatty() else 10.0)
+    try:
+        while any(p.poll() is None for p in procs):
+            bar.n = min(done(), total)
+            bar.refresh()
+            time.sleep(1.0)
+    except KeyboardInterrupt:  # the terminal sent SIGINT to the workers too: let them end their trials
+        for p in procs:
+            p.wait()
+        raise
+    finally:
+        bar.n = min(done(), total)
+        bar.close()
+    prog = module.rsplit(".", 1)[-1]
+    for i, p in enumerate(procs):
+        if p.returncode:
+            how = f"was killed by signal {-p.returncode}" if p.returncode < 0 else f"exited with status {p.returncode}"
+            print(f"tt-{prog}: study worker {i} {how}", file=sys.stderr)
+    return [p.returncode for p in procs]

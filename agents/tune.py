@@ -515,7 +515,11 @@ def _budget(args: argparse.Namespace, cfg: dict[str, Any]) -> int:
 
 
 def _open_study_storage(args: argparse.Namespace):
+    import optuna
+
     from agents.storage import StorageError, open_storage, parse_storage
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
 
     if args.study_name is None:
         raise StorageError("--storage needs --study-name NAME (the study every worker joins)")
@@ -540,42 +544,10 @@ def _export_only(args: argparse.Namespace) -> int:
     return 0
 
 
-def _child_argv(argv: list[str], index: int) -> list[str]:
-    """A local study worker's command line: the parent's, one worker, no export (the parent exports)."""
-    return [sys.executable, "-m", "agents.tune", *argv, "--study-workers", "1", "--worker-index", str(index),
-            "--no-export", "--quiet"]
-
-
-def _run_local_workers(argv: list[str], n: int, settings: TuneSettings, study: Any, quiet: bool) -> list[int]:
-    """Start ``n`` worker processes on the study, show its progress until they end; their return codes."""
-    import subprocess
-
-    from tqdm import tqdm
-
-    from agents.storage import counts
-
-    procs = [subprocess.Popen(_child_argv(argv, i)) for i in range(n)]
-    bar = tqdm(total=settings.n_trials, desc=f"tt-tune {settings.robot} x{n}", unit="trial", disable=quiet,
-               dynamic_ncols=True, mininterval=0.5 if sys.stderr.isatty() else 10.0)
-    try:
-        while any(p.poll() is None for p in procs):
-            bar.n = min(counts(study).complete, settings.n_trials)
-            bar.refresh()
-            time.sleep(1.0)
-    except KeyboardInterrupt:  # the terminal sent SIGINT to the children too; wait for them
-        for p in procs:
-            p.wait()
-        raise
-    finally:
-        bar.n = min(counts(study).complete, settings.n_trials)
-        bar.close()
-    return [p.returncode for p in procs]
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
-    from agents.storage import counts
+    from agents.storage import counts, run_local_workers
 
     try:
         if args.export:
@@ -613,11 +585,9 @@ def main(argv: list[str] | None = None) -> int:
                 study, _ = create_or_join(storage, args.study_name, settings.to_dict(),
                                           ignore=TuneSettings.NOT_COMPARED,
                                           on_create=lambda s: _enqueue_nominal(settings, s))
-                codes = _run_local_workers(argv, args.study_workers, settings, study, args.quiet)
-                for i, rc in enumerate(codes):
-                    if rc:
-                        print(f"tt-tune: study worker {i} " + (f"was killed by signal {-rc}" if rc < 0 else
-                                                                 f"exited with status {rc}"), file=sys.stderr)
+                run_local_workers("agents.tune", argv, args.study_workers, total=settings.n_trials,
+                                  done=lambda: counts(study).complete, desc=f"tt-tune {settings.robot}",
+                                  quiet=args.quiet)
             else:
                 # Workers on one study draw different points: the sampler's seed is this process's own.
                 sampler_seed = int(np.random.SeedSequence([seed, os.getpid(), time.time_ns()]).generate_state(1)[0])

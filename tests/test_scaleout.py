@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 from pgserver import PostgresUnavailable, TempPostgres, free_port  # tests/ is on sys.path under pytest
 
 from agents import tune as tune_mod
@@ -119,10 +120,10 @@ def test_postgres_two_machines_one_killed_mid_trial(pg_url, tmp_path):
     check_killed_study(pg_url, "kill-pg", info["trial"], out_b)
     assert load(pg_url, "kill-pg").get_trials()[0].user_attrs.get("nominal")  # TPE starts at the paper's gains
     # A worker started later finds the budget complete: it runs nothing and exports the same gains.
-    late = tmp_path / "late.yaml"
+    late, n_trials = tmp_path / "late.yaml", len(load(pg_url, "kill-pg").get_trials())
     assert main(tune_argv(pg_url, "kill-pg", late, "--sampler", "tpe")) == 0
     assert load_gains(late)["gains"] == load_gains(out_b)["gains"]
-    assert len(load(pg_url, "kill-pg").get_trials()) == len(load(pg_url, "kill-pg").get_trials())
+    assert len(load(pg_url, "kill-pg").get_trials()) == n_trials
 
 
 def test_journal_study_workers_one_killed_mid_trial(tmp_path):
@@ -230,3 +231,59 @@ def test_storage_url_forms():
     assert parse_storage("postgresql+psycopg://u@h/db").kind == "postgresql"
     assert parse_storage("runs/study.journal").kind == parse_storage("journal:/tmp/x").kind == "journal"
     assert parse_storage("study.log").target == "study.log"
+
+
+def short_heldout(tmp_path: Path, n: int = 2) -> Path:
+    """The first ``n`` PUMA held-out scenarios with short episodes on the Python loop (tests only)."""
+    from tt_envs.scenarios import load_heldout
+
+    hs = load_heldout("puma")
+    doc = {"heldout": "puma-short", "env_id": hs.env_id,
+           "env_kwargs": {**hs.env_kwargs, "episode_length": 0.3, "inner_loop": "python"},
+           "scenarios": hs.scenarios[:n]}
+    path = tmp_path / "puma-short.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def test_oracle_tunes_each_scenario_in_its_own_study(pg_url, tmp_path):
+    from agents.oracle import main as oracle_main
+
+    heldout, out = short_heldout(tmp_path), tmp_path / "oracle.json"
+    argv = ["--config", str(PUMA), "--heldout", str(heldout), "--first", "2", "--trials", "3", "--sampler", "tpe",
+            "--storage", pg_url, "--study-name", "oracle", "--out", str(out), "--quiet", *FAST_HEARTBEAT]
+    assert oracle_main(argv) == 0
+    summary = json.loads(out.read_text())
+    assert [r["name"] for r in summary["scenarios"]] == ["puma-h00", "puma-h01"]
+    for row in summary["scenarios"]:
+        study = load(pg_url, f"oracle.{row['name']}")
+        values = [t.value for t in study.get_trials()]
+        assert len(values) == 3 and row["oracle_cost"] == min(values) <= row["paper_cost"]
+        # TPE's first trial is the paper's gains on the very episode the summary re-runs for paper_cost
+        assert values[0] == pytest.approx(row["paper_cost"], rel=1e-9)
+        assert study.user_attrs[SETTINGS_ATTR]["scenario"]["index"] == row["index"]
+    assert summary["scenarios"][0]["scenario"] != summary["scenarios"][1]["scenario"]
+
+
+def test_sweep_trains_each_seed_as_a_trial_and_records_its_run_dir(pg_url, tmp_path, capsys):
+    from agents.sweep import main as sweep_main
+
+    runs, heldout = tmp_path / "runs", short_heldout(tmp_path)
+    argv = ["--config", str(PUMA), "--seeds", "0", "1", "--runs-dir", str(runs), "--timesteps", "64", "--n-envs", "1",
+            "--env-kwargs", "episode_length=0.3", "inner_loop=python", "--set", f"eval.heldout={heldout}",
+            "eval.eval_freq=64", "hyperparameters.n_steps=32", "hyperparameters.batch_size=32", "checkpoint_freq=0",
+            "--storage", pg_url, "--study-name", "sweep", "--quiet", *FAST_HEARTBEAT]
+    assert sweep_main(argv) == 0
+    summary = json.loads((runs / "sweep.json").read_text())
+    assert sorted(r["seed"] for r in summary["runs"]) == [0, 1] and summary["n_complete"] == 2
+    for r in summary["runs"]:
+        run_dir = Path(r["run_dir"])
+        run = json.loads((run_dir / "train_summary.json").read_text())
+        assert run_dir == (runs / f"seed{r['seed']}").resolve() and (run_dir / "model.zip").is_file()
+        assert run["seed"] == r["seed"] and r["heldout_mean_cost"] == run["final_heldout_mean_cost"]
+    assert len(load(pg_url, "sweep").get_trials()) == 2  # no sampled trials beside the enqueued seeds
+    assert sweep_main(argv) == 0  # rejoining a finished sweep trains nothing
+    assert len(load(pg_url, "sweep").get_trials()) == 2
+    capsys.readouterr()
+    assert sweep_main([*argv[:3], "2", *argv[3:]]) == 2
+    assert "seeds: study has [0, 1], this worker [0, 1, 2]" in capsys.readouterr().err
