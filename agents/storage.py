@@ -33,6 +33,7 @@ holding the host's wall clock: the journal is one host's, so its workers share o
 from __future__ import annotations
 
 import json
+import math
 import os
 import socket
 import time
@@ -495,20 +496,25 @@ def run_worker(study, objective: Callable[[Any], float], *, budget: int, poll_s:
             time.sleep(poll_s)
             _fail_stale(study)
 
-    current: dict[str, int] = {}
+    current: dict[str, bool] = {}
 
     def wrapped(trial) -> float:
-        current["trial_id"] = trial._trial_id
         admit(trial)
         trial.set_user_attr("worker", me)
         report.admitted += 1
         _HOOKS.admitted = report.admitted
-        return objective(trial)
+        value = objective(trial)
+        current["finite"] = isinstance(value, (int, float)) and math.isfinite(value)
+        return value
 
     while True:
         # Wait, without creating trials, while the budget is taken by live trials (some may still die).
+        # (study.optimize looks for stale trials itself before each trial: here only after waiting.)
+        waited = False
         while True:
-            _fail_stale(study)
+            if waited:
+                _fail_stale(study)
+            waited = True
             c = counts(study)
             if c.complete >= budget:
                 return report
@@ -526,11 +532,12 @@ def run_worker(study, objective: Callable[[Any], float], *, budget: int, poll_s:
         try:
             study.optimize(wrapped, n_trials=1, catch=(), gc_after_trial=False, show_progress_bar=False)
         except optuna.exceptions.UpdateFinishedTrialError:
+            current.clear()
             # This worker was too slow to beat: another one failed its trial as stale and re-queued it.
             report.dropped += 1
             warnings.warn("a trial of this worker was failed by another worker's heartbeat check; its result is "
                           "dropped (its retry counts instead): raise --grace-period", stacklevel=2)
-        finished = "trial_id" in current and study._storage.get_trial(current["trial_id"]).state == TrialState.COMPLETE
+        finished = bool(current.get("finite"))  # its objective returned a number and its tell went through
         report.completed += finished
         if on_trial is not None:
             on_trial(study, report)

@@ -285,6 +285,8 @@ def run_search(settings: TuneSettings, *, storage: Any = None, study_name: str =
                dynamic_ncols=True, mininterval=0.2 if sys.stderr.isatty() else 10.0)
 
     def on_trial(study: Any, _report: Any) -> None:
+        if quiet:
+            return  # each update reads the study: a few database round trips
         bar.n = min(counts(study).complete, settings.n_trials)
         try:
             bar.set_postfix(best=f"{study.best_value:.4g}", refresh=False)
