@@ -287,3 +287,34 @@ def test_sweep_trains_each_seed_as_a_trial_and_records_its_run_dir(pg_url, tmp_p
     capsys.readouterr()
     assert sweep_main([*argv[:3], "2", *argv[3:]]) == 2
     assert "seeds: study has [0, 1], this worker [0, 1, 2]" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("other_ends", ["COMPLETE", "FAIL"])
+def test_worker_waits_while_the_budget_is_taken_by_a_running_trial(other_ends):
+    """Budget 2, one trial COMPLETE and one RUNNING in 'another worker': this worker creates no trial while
+    that one may still complete; if it completes, the worker stops with exactly 2, if it fails, the worker
+    runs the missing trial."""
+    import threading
+
+    import optuna
+
+    from agents.storage import run_worker
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study()
+    study.tell(study.ask(), 1.0)
+    other = study.ask()
+    reports = []
+    worker = threading.Thread(target=lambda: reports.append(run_worker(study, lambda t: 0.5, budget=2, poll_s=0.02)))
+    worker.start()
+    time.sleep(0.3)
+    assert worker.is_alive() and len(study.trials) == 2
+    if other_ends == "COMPLETE":
+        study.tell(other, 2.0)
+    else:
+        study.tell(other, state=optuna.trial.TrialState.FAIL)
+    worker.join(10)
+    assert not worker.is_alive()
+    states = [t.state.name for t in study.trials]
+    assert states.count("COMPLETE") == 2
+    assert reports[0].completed == (0 if other_ends == "COMPLETE" else 1) and reports[0].surplus == 0
