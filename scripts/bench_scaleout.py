@@ -8,10 +8,11 @@ storage's overhead per trial.
    empty objective (five suggested floats, value 0; random sampler, so no sampler cost), ``--empty-trials``
    trials, on an in-memory study, on PostgreSQL and on a journal file: ms per trial, and the difference to
    in-memory (what the database costs each trial).
-2. Throughput: ``tt-tune --study-workers K`` (K = 1, 2) on the PUMA gains config, ``--episodes-per-trial`` full
-   15 s episodes per trial, one episode process per worker, ``--trials`` trials on a new PostgreSQL study
-   each; trials per minute from the study's own timestamps, in steady state (from the moment every worker
-   finished its first trial, which loads the compiled inner loop, to the last completion).
+2. Throughput: ``tt-tune --study-workers K`` (K = 1, 2, alternated ``--repeats`` times) on the PUMA gains
+   config, ``--episodes-per-trial`` full 15 s episodes per trial, one episode process per worker, ``--trials``
+   trials on a new PostgreSQL study each; trials per minute from the study's own timestamps, in steady state
+   (from the moment every worker finished its first trial, which loads the compiled inner loop, to the last
+   completion).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -70,8 +72,8 @@ def throughput(url: str, k: int, trials: int, per_trial: int) -> dict:
     t0 = max(min(t.datetime_complete for t in done if t.user_attrs["worker"] == w) for w in workers)
     steady = [t for t in done if t.datetime_start >= t0]
     span = (max(t.datetime_complete for t in steady) - t0).total_seconds()
-    return {"workers": k, "trials": len(done), "steady_trials": len(steady), "span_s": span,
-            "trials_per_min": 60.0 * len(steady) / span, "wall_s_with_startup": wall}
+    return {"workers": k, "load_avg_1min": os.getloadavg()[0], "trials": len(done), "steady_trials": len(steady),
+            "span_s": span, "trials_per_min": 60.0 * len(steady) / span, "wall_s_with_startup": wall}
 
 
 def main() -> int:
@@ -79,7 +81,9 @@ def main() -> int:
     p.add_argument("--storage", default=None, help="postgresql://... (default: start a throw-away server)")
     p.add_argument("--empty-trials", type=int, default=100)
     p.add_argument("--trials", type=int, default=60, help="trials per throughput run")
-    p.add_argument("--episodes-per-trial", type=int, default=4)
+    p.add_argument("--episodes-per-trial", type=int, default=8, help="tt-tune's default M")
+    p.add_argument("--repeats", type=int, default=2, help="runs of 1 then 2 workers, alternated (a shared machine's "
+                                                          "load drifts); the ratio is the median of the pairs'")
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = p.parse_args()
 
@@ -101,7 +105,7 @@ def main() -> int:
             per = {"in-memory": empty_trials(optuna.storages.InMemoryStorage(), "empty", n),
                    "postgresql": empty_trials(open_storage(url), f"empty-{time.time_ns()}", n),
                    "journal": empty_trials(open_storage(f"journal:{tmp}/bench.journal"), "empty", n)}
-        rows = [throughput(url, k, args.trials, args.episodes_per_trial) for k in (1, 2)]
+        rows = [throughput(url, k, args.trials, args.episodes_per_trial) for _ in range(args.repeats) for k in (1, 2)]
     finally:
         if server is not None:
             server.stop()
@@ -109,16 +113,19 @@ def main() -> int:
     result = {"cpu_count": os.cpu_count(), "load_avg_1min": os.getloadavg()[0], "empty_trials": args.empty_trials,
               "ms_per_empty_trial": ms,
               "db_overhead_ms_per_trial": {k: ms[k] - ms["in-memory"] for k in ("postgresql", "journal")},
-              "throughput": rows, "ratio_2_to_1": rows[1]["trials_per_min"] / rows[0]["trials_per_min"],
+              "throughput": rows,
+              "ratio_2_to_1": statistics.median(rows[i + 1]["trials_per_min"] / rows[i]["trials_per_min"]
+                                                for i in range(0, len(rows), 2)),
               "episodes_per_trial": args.episodes_per_trial}
     print(f"empty objective, {n} trials (ms/trial): " + ", ".join(f"{k} {v:.1f}" for k, v in ms.items()))
     print("database overhead per trial (ms, vs in-memory): " +
           ", ".join(f"{k} {v:.1f}" for k, v in result["db_overhead_ms_per_trial"].items()))
     for r in rows:
-        print(f"tt-tune PUMA, {args.episodes_per_trial} x 15 s episodes/trial, {r['workers']} worker(s) on PostgreSQL: "
-              f"{r['trials_per_min']:.1f} trials/min ({r['steady_trials']} steady-state trials in {r['span_s']:.1f} s)")
-    print(f"ratio 2 workers / 1 worker: {result['ratio_2_to_1']:.2f} (cpu_count {result['cpu_count']}, "
-          f"load average {result['load_avg_1min']:.2f})")
+        print(f"tt-tune PUMA, {args.episodes_per_trial} x 15 s episodes/trial, {r['workers']} worker(s) on "
+              f"PostgreSQL: {r['trials_per_min']:.1f} trials/min ({r['steady_trials']} steady-state trials in "
+              f"{r['span_s']:.1f} s; load average {r['load_avg_1min']:.2f})")
+    print(f"ratio 2 workers / 1 worker (median of {args.repeats} pairs): {result['ratio_2_to_1']:.2f} "
+          f"(cpu_count {result['cpu_count']})")
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))
     return 0
