@@ -496,9 +496,10 @@ def run_worker(study, objective: Callable[[Any], float], *, budget: int, poll_s:
             time.sleep(poll_s)
             _fail_stale(study)
 
-    current: dict[str, bool] = {}
+    current: dict[str, Any] = {}
 
     def wrapped(trial) -> float:
+        current["trial_id"] = trial._trial_id
         admit(trial)
         trial.set_user_attr("worker", me)
         report.admitted += 1
@@ -531,9 +532,15 @@ def run_worker(study, objective: Callable[[Any], float], *, budget: int, poll_s:
         current.clear()
         try:
             study.optimize(wrapped, n_trials=1, catch=(), gc_after_trial=False, show_progress_bar=False)
-        except optuna.exceptions.UpdateFinishedTrialError:
+        except (optuna.exceptions.UpdateFinishedTrialError, AssertionError) as exc:
+            # This worker was too slow to beat: another one failed its trial as stale (and re-queued it).
+            # Optuna's tell raises UpdateFinishedTrialError, which its own clean-up (Optuna 5) turns into
+            # "AssertionError: Should not reach." when the objective itself had succeeded.
+            tid = current.get("trial_id")
+            if tid is None or study._storage.get_trial(tid).state != TrialState.FAIL or (
+                    isinstance(exc, AssertionError) and "Should not reach" not in str(exc)):
+                raise
             current.clear()
-            # This worker was too slow to beat: another one failed its trial as stale and re-queued it.
             report.dropped += 1
             warnings.warn("a trial of this worker was failed by another worker's heartbeat check; its result is "
                           "dropped (its retry counts instead): raise --grace-period", stacklevel=2)

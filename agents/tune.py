@@ -17,6 +17,15 @@ numbers: trials compare on equal terms, the search can settle); ``fresh`` gives 
 
 Writes the gains YAML (``load_gains`` reads it; ``tt-eval --gains`` uses it) atomically, and the
 trial history as JSON beside it (``FILE.trials.json``).
+
+Scale-out (README: Scale out; ``agents/storage.py``): with ``--storage URL --study-name NAME`` the search
+is a shared Optuna study that every ``tt-tune`` given the same two joins, on any machine, until the
+study holds the budget's number of COMPLETE trials; ``--study-workers N`` starts N such workers here
+(each runs whole trials; ``--workers`` are the episode processes inside one trial):
+
+    tt-tune --config C.yaml --episodes 8192 --storage postgresql://tt@db:5432/tt --study-name puma \
+            --study-workers 2 --workers 1                     # the same command on every machine
+    tt-tune --export --storage postgresql://tt@db:5432/tt --study-name puma --out runs/tuned/puma.yaml
 """
 
 from __future__ import annotations

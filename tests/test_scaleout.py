@@ -318,3 +318,26 @@ def test_worker_waits_while_the_budget_is_taken_by_a_running_trial(other_ends):
     states = [t.state.name for t in study.trials]
     assert states.count("COMPLETE") == 2
     assert reports[0].completed == (0 if other_ends == "COMPLETE" else 1) and reports[0].surplus == 0
+
+
+def test_a_trial_failed_by_another_worker_is_dropped_not_counted():
+    """A worker too slow to beat (its trial failed as stale by another) drops its result; the budget is
+    then met by a new trial, so the dropped one never counts."""
+    import optuna
+
+    from agents.storage import run_worker
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study()
+    calls = []
+
+    def objective(trial):
+        calls.append(trial.number)
+        if len(calls) == 1:  # what another worker's fail_stale_trials does to this trial meanwhile
+            study._storage.set_trial_state_values(trial._trial_id, optuna.trial.TrialState.FAIL)
+        return 1.0
+
+    with pytest.warns(UserWarning, match="dropped"):
+        report = run_worker(study, objective, budget=1)
+    assert [t.state.name for t in study.trials] == ["FAIL", "COMPLETE"]
+    assert report.dropped == 1 and report.completed == 1 and calls == [0, 1]
