@@ -596,7 +596,9 @@ def main(argv: list[str] | None = None) -> int:
                 study, _ = create_or_join(storage, args.study_name, settings.to_dict(),
                                           ignore=TuneSettings.NOT_COMPARED,
                                           on_create=lambda s: _enqueue_nominal(settings, s))
-                run_local_workers("agents.tune", argv, args.study_workers, total=settings.n_trials,
+                # --workers goes explicitly: a child (one study worker) would default to the config's n_envs.
+                run_local_workers("agents.tune", [*argv, "--workers", str(workers)], args.study_workers,
+                                  total=settings.n_trials,
                                   done=lambda: counts(study).complete, desc=f"tt-tune {settings.robot}",
                                   quiet=args.quiet)
             else:
