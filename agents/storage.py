@@ -8,7 +8,8 @@ processes, on any machines, join by giving the same ``--storage URL --study-name
   A plain ``postgresql://`` URL is given to SQLAlchemy as ``postgresql+psycopg://`` (psycopg 3, the
   driver the ``train`` extra installs).
 - ``journal:PATH``, or a bare ``PATH`` ending in ``.journal`` or ``.log``: Optuna's journal storage in one
-  file, for the processes of one host (its file lock is not safe on network file systems).
+  file, for the processes of one host (the heartbeat added to it compares wall-clock times written by
+  different processes, which only one host's processes share exactly).
 - SQLite is refused: Optuna's docs say it must not be shared by parallel workers.
 
 Why a worker loop of our own around ``study.optimize(n_trials=1)``: the budget is the study's (a number
