@@ -47,6 +47,7 @@ def env_properties(env_id: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]
             "agent_dt": float(base.agent_dt),
             "episode_level": bool(base.frame_skip >= base.n_physics),
             "action_gains": list(base.action_gains),
+            "law_gains": list(base.law.gain_names),
             "nominal_gains": {k: float(base.nominal_gains[k]) for k in base.action_gains},
             "gain_decades": float(base.gain_decades),
             "controller": getattr(base, "controller", None),

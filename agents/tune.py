@@ -44,15 +44,11 @@ from typing import Any
 
 import numpy as np
 
-from agents.config import ConfigError, load_config, read_yaml, yaml_dump
+from agents.config import ConfigError, load_config, yaml_dump
 from agents.envs import EnvFactory, env_properties, without_randomize
 from agents.storage import DEFAULT_GRACE_S, DEFAULT_HEARTBEAT_S, DEFAULT_MAX_RETRY
 
 DEFAULT_EPISODES_PER_TRIAL = 8
-GAINS_KEYS_REQUIRED = ("robot", "env_id", "controller", "gains", "env_kwargs", "source", "budget_episodes",
-                       "objective", "sampler", "seed")
-GAINS_KEYS_OPTIONAL = ("log10_multipliers", "episodes_per_trial", "n_trials", "scenarios", "config",
-                       "objective_nominal", "best_trial", "wall_time_s", "sampler_requested", "gain_decades")
 
 # ------------------------------------------------------------ episode workers
 _WORKER_ENV: Any = None
@@ -359,6 +355,12 @@ def gains_document(settings: TuneSettings, study: Any, *, storage_display: str |
         "config": settings.config, "best_trial": int(best.number),
         "wall_time_s": (max(ends) - min(starts)).total_seconds() if ends and starts else 0.0,
     }
+    # The law's gains the search does not address (e.g. c1, c2 for "position") stay nominal: say so,
+    # so that the gains file is explicitly partial (agents/gains.py refuses a silently partial one).
+    law_gains = env_properties(settings.env_id, settings.env_kwargs)["law_gains"]
+    left = [g for g in law_gains if g not in doc["gains"]]
+    if left:
+        doc["nominal"] = left
     nominal = [t for t in done if t.user_attrs.get("nominal")]
     if nominal:
         doc["objective_nominal"] = float(nominal[0].value)
@@ -406,57 +408,11 @@ def trials_path(out: Path) -> Path:
 
 # ------------------------------------------------------------------ gains file
 def load_gains(path: str | Path, *, check_env: bool = True) -> dict[str, Any]:
-    """Read and validate a gains YAML written by ``tt-tune``; returns its mapping.
+    """Read and validate a gains YAML (what ``tt-tune`` writes): :func:`agents.gains.load_gains`, the
+    one reader (complete or explicitly partial files, file and line in every error)."""
+    from agents.gains import load_gains as read
 
-    Checks the keys, that ``env_id`` is the robot's, that every gain is a finite positive number and,
-    with ``check_env``, that the env accepts ``env_kwargs`` with these ``gains``. Raises
-    :class:`~agents.config.ConfigError` (a ``ValueError``) naming the problem.
-    """
-    from tt_envs.scenarios import ROBOT_ENV_IDS
-
-    doc = read_yaml(path)
-    where = str(path)
-    missing = [k for k in GAINS_KEYS_REQUIRED if k not in doc]
-    if missing:
-        raise ConfigError(f"{where}: missing key(s) {missing} (a gains file has {list(GAINS_KEYS_REQUIRED)})")
-    unknown = sorted(set(doc) - set(GAINS_KEYS_REQUIRED) - set(GAINS_KEYS_OPTIONAL))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {unknown}; allowed: "
-                          f"{sorted((*GAINS_KEYS_REQUIRED, *GAINS_KEYS_OPTIONAL))}")
-    if doc["robot"] not in ROBOT_ENV_IDS:
-        raise ConfigError(f"{where}: robot={doc['robot']!r} is not one of {sorted(ROBOT_ENV_IDS)}")
-    if doc["env_id"] != ROBOT_ENV_IDS[doc["robot"]]:
-        raise ConfigError(f"{where}: env_id={doc['env_id']!r} is not robot {doc['robot']!r}'s "
-                          f"({ROBOT_ENV_IDS[doc['robot']]!r})")
-    gains = doc["gains"]
-    if not isinstance(gains, Mapping) or not gains:
-        raise ConfigError(f"{where}: gains must be a non-empty mapping name -> value, got {gains!r}")
-    for name, value in gains.items():
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
-        if not ok:
-            raise ConfigError(f"{where}: gains.{name}={value!r} must be a finite number > 0")
-    if not isinstance(doc["env_kwargs"], Mapping):
-        raise ConfigError(f"{where}: env_kwargs must be a mapping, got {doc['env_kwargs']!r}")
-    if "randomize" in doc["env_kwargs"] or "gains" in doc["env_kwargs"]:
-        raise ConfigError(f"{where}: env_kwargs must not contain randomize or gains")
-    if not isinstance(doc["controller"], str):
-        raise ConfigError(f"{where}: controller={doc['controller']!r} must be a string")
-    if doc["env_kwargs"].get("controller", doc["controller"]) != doc["controller"]:
-        raise ConfigError(f"{where}: controller={doc['controller']!r} differs from env_kwargs.controller")
-    b = doc["budget_episodes"]
-    if not isinstance(b, int) or isinstance(b, bool) or b < 0:
-        raise ConfigError(f"{where}: budget_episodes={b!r} must be an integer >= 0")
-    if check_env:
-        import gymnasium as gym
-
-        import tt_envs  # noqa: F401
-
-        kw = {**doc["env_kwargs"], "controller": doc["controller"], "gains": dict(gains)}
-        try:
-            gym.make(doc["env_id"], **kw).close()
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"{where}: the env rejects these gains or env_kwargs: {exc}") from None
-    return dict(doc)
+    return read(path, check_env=check_env)
 
 
 # ------------------------------------------------------------------ CLI

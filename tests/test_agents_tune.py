@@ -90,8 +90,9 @@ GOOD = {"robot": "puma", "env_id": "TargetTrack-PUMA-v0", "controller": "target_
 
 
 @pytest.mark.parametrize("change, match", [
-    ({"gains": {"kp": -1.0}}, r"gains.kp=-1.0 must be a finite number > 0"),
-    ({"gains": {"kq": 1.0}}, "rejects these gains"),
+    # The one gains reader (agents/gains.py) names file:line, the gain and the value.
+    ({"gains": {"kp": -1.0}}, r"g.yaml:\d+: gains.kp=-1.0 is not allowed: must be finite, >= 0"),
+    ({"gains": {"kq": 1.0}}, r"unknown gain\(s\) \['kq'\] for controller 'target_tracking'"),
     ({"env_id": "TargetTrack-Planar-v0"}, "is not robot 'puma'"),
     ({"robot": "scara"}, "robot='scara'"),
     ({"budget_episodes": -3}, "budget_episodes=-3"),

@@ -698,19 +698,22 @@ class TargetTrackEnv(gym.Env):
         k0 = o.k.item()
         if not self._agent_step(rec, a):
             raise ValueError(f"action contains non-finite values: {a!r}; {self._expected_action()}")
+        diverged, exceeded = o.diverged.item(), o.force_exceeded.item()
         info = {
             "time": self.data.time,
             "x": o.x.copy(), "x_des": o.x_des.copy(), "f": o.f.copy(), "f_des": o.f_des.copy(),
-            "selection": self.delta.copy(), "gains": dict(zip(self._gain_names, self._gain_vector.tolist())),
+            "selection": self.delta.copy(),
+            "gains": dict(zip(self._gain_names, self._gain_vector.tolist(), strict=True)),
             "reward_position": o.reward_position.item(), "reward_force": o.reward_force.item(),
             "in_contact": o.in_contact.item(), "contact_fraction": o.contact_fraction.item(),
             "max_normal_force": o.max_normal_force.item(),
-            "diverged": o.diverged.item(), "force_limit_exceeded": o.force_exceeded.item(),
-            "penalty": o.penalty.item(),
+            "diverged": diverged, "force_limit_exceeded": exceeded, "penalty": o.penalty.item(),
         }
         if self._extra_info:
             info.update(self._step_info(k0))
-        return self._end_step(o.obs.copy(), o.reward.item(), info)
+        if o.ended[0] or self.render_mode == "human":  # the episode's end (or a window): the general path
+            return self._end_step(o.obs.copy(), o.reward.item(), info)
+        return o.obs.copy(), o.reward.item(), False, False, info
 
     def _end_step(self, obs: np.ndarray, reward: float, info: dict[str, Any]):
         o = self._out
