@@ -64,3 +64,16 @@ def test_every_default_is_accepted(robot):
     cls = robot.env_class()
     env = cls(**cls.keywords())
     env.close()
+
+
+@pytest.mark.parametrize("options", ["abc", 3, [("scenario", {})], True])
+def test_reset_options_that_are_not_a_dict_are_refused_naming_them(options):
+    env = ROBOTS[0].env_class()(episode_length=0.1)
+    with pytest.raises(ValueError, match="reset options="):
+        env.reset(seed=0, options=options)
+
+
+def test_unknown_gain_names_name_the_gains_keyword():
+    for r in ROBOTS:
+        with pytest.raises(ValueError, match=r"gains: unknown gain\(s\) \['zeta'\]"):
+            r.env_class()(gains={"zeta": 1.0})

@@ -318,7 +318,7 @@ class TargetTrackEnv(gym.Env):
         if gains:
             bad = set(gains) - set(out)
             if bad:
-                raise ValueError(f"unknown gain(s) {sorted(bad)}; allowed: {sorted(out)}")
+                raise ValueError(f"gains: unknown gain(s) {sorted(bad)}; allowed: {sorted(out)}")
             for k, v in gains.items():
                 out[k] = positive(f"gains: {k}", v, allow_zero=True)
         return out
@@ -561,6 +561,9 @@ class TargetTrackEnv(gym.Env):
             del self._path_cache
 
     def _new_scenario(self, options: Mapping[str, Any] | None) -> dict[str, float]:
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"reset options={options!r:.80} must be None or a dict, e.g. "
+                             "{'scenario': {'stiffness': 2e4}}")
         options = dict(options or {})
         unknown = set(options) - {"scenario"}
         if unknown:
