@@ -17,7 +17,8 @@ Keys (``REQUIRED`` must be present, the others have the defaults in ``DEFAULTS``
 | hyperparameters | dict | SB3 constructor arguments (checked against its signature) |
 | policy_kwargs | dict | ``net_arch``, ``activation_fn`` (a name: ``tanh``, ``relu``, ...), ``log_std_init``, ... |
 | total_timesteps | int | agent steps to train for |
-| n_envs | int | parallel workers (``SubprocVecEnv`` when > 1) |
+| n_envs | int | envs stepped in parallel |
+| vec_env | str | ``batched`` (one compiled threaded step over all envs), ``subproc`` or ``dummy`` (SB3's) |
 | seed | int | worker ``i`` is seeded ``seed + i`` |
 | normalize | dict or bool | ``VecNormalize`` keywords; ``true`` = its defaults, ``false`` = none |
 | eval | dict or null | ``heldout`` (robot name or held-out YAML path), ``eval_freq`` (timesteps) |
@@ -76,6 +77,7 @@ DEFAULTS: dict[str, Any] = {
     "hyperparameters": {},
     "policy_kwargs": {},
     "n_envs": 1,
+    "vec_env": "batched",
     "seed": 0,
     "normalize": True,
     "eval": None,
@@ -289,6 +291,12 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
     _need(cfg["policy"] in POLICIES, f"policy={cfg['policy']!r} is not allowed; choose one of {list(POLICIES)}")
     for key in ("total_timesteps", "n_envs"):
         _need(_is_int(cfg[key]) and cfg[key] > 0, f"{key}={cfg[key]!r} must be a positive integer")
+    from agents.envs import VEC_ENV_KINDS
+
+    _need(cfg["vec_env"] in VEC_ENV_KINDS and isinstance(cfg["vec_env"], str),
+          f"vec_env={cfg['vec_env']!r} is not allowed; choose one of {list(VEC_ENV_KINDS)}")
+    _need(not (cfg["vec_env"] == "batched" and cfg["env_kwargs"].get("inner_loop") == "python"),
+          "vec_env='batched' batches the compiled step; env_kwargs.inner_loop='python' needs vec_env: dummy or subproc")
     for key in ("seed", "checkpoint_freq"):
         _need(_is_int(cfg[key]) and cfg[key] >= 0, f"{key}={cfg[key]!r} must be an integer >= 0")
 

@@ -94,13 +94,38 @@ def load_heldout_set(heldout: str, env_id: str):
     return hs
 
 
-def make_vec_env(factories: Sequence[EnvFactory], *, subprocess: bool | None = None, reward_floor: float | None = None):
-    """``SubprocVecEnv`` for several factories (``DummyVecEnv`` for one), wrapped in ``VecMonitor``
-    (which logs the true rewards), then in :func:`reward_floor_wrapper` if ``reward_floor`` is set."""
+#: ``vec_env`` of a training config: the batched env (one process, one compiled threaded step over all
+#: envs; ``agents.vec_env``), SB3's ``SubprocVecEnv`` (a process per env) or ``DummyVecEnv`` (a loop).
+VEC_ENV_KINDS = ("batched", "subproc", "dummy")
+
+
+def make_vec_env(factories: Sequence[EnvFactory], *, subprocess: bool | None = None, reward_floor: float | None = None,
+                 kind: str | None = None):
+    """A vector env over ``factories``, wrapped in ``VecMonitor`` (which logs the true rewards), then in
+    :func:`reward_floor_wrapper` if ``reward_floor`` is set.
+
+    ``kind`` is one of :data:`VEC_ENV_KINDS`; ``"batched"`` needs factories that all build the same
+    ``tt_envs`` env with the same keywords and no scenario list. Without ``kind``: ``SubprocVecEnv``
+    for several factories, ``DummyVecEnv`` for one (``subprocess`` forces either)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    use_subproc = len(factories) > 1 if subprocess is None else subprocess
-    venv = SubprocVecEnv(list(factories), start_method="forkserver") if use_subproc else DummyVecEnv(list(factories))
+    if kind is None:
+        kind = ("subproc" if len(factories) > 1 else "dummy") if subprocess is None else (
+            "subproc" if subprocess else "dummy")
+    if kind not in VEC_ENV_KINDS:
+        raise ValueError(f"vec_env={kind!r} is not allowed; choose one of {list(VEC_ENV_KINDS)}")
+    if kind == "batched":
+        first = factories[0]
+        if any(f != first for f in factories) or first.scenarios is not None:
+            raise ValueError("vec_env='batched' needs every env built alike (one env id, the same keywords, no "
+                             "scenario list); use 'dummy' or 'subproc' otherwise")
+        from agents.vec_env import BatchedVecEnv
+
+        venv = BatchedVecEnv(first.env_id, len(factories), first.env_kwargs)
+    elif kind == "subproc":
+        venv = SubprocVecEnv(list(factories), start_method="forkserver")
+    else:
+        venv = DummyVecEnv(list(factories))
     venv = VecMonitor(venv)
     return venv if reward_floor is None else reward_floor_wrapper(venv, reward_floor)
 

@@ -133,7 +133,7 @@ def build_training_env(cfg: dict[str, Any], ckpt) -> Any:
     from agents.envs import EnvFactory, make_vec_env
 
     venv = make_vec_env([EnvFactory(cfg["env_id"], cfg["env_kwargs"]) for _ in range(cfg["n_envs"])],
-                        reward_floor=cfg["reward_floor"])
+                        reward_floor=cfg["reward_floor"], kind=cfg["vec_env"])
     if cfg["normalize"] is False:
         return venv
     if ckpt is not None and ckpt.vecnormalize is not None:

@@ -10,12 +10,14 @@ from importlib import import_module
 
 @dataclass(frozen=True)
 class Robot:
-    """One robot: ``name`` (``configs/heldout/NAME.yaml``, ``heldout-NAME``), its Gymnasium id and
-    the ``module:Class`` entry point of its env."""
+    """One robot: ``name`` (``configs/heldout/NAME.yaml``, ``heldout-NAME``), its Gymnasium id, the
+    ``module:Class`` entry point of its env and that of its batched vector env (``tt_envs.vector``,
+    what ``gym.make_vec`` builds)."""
 
     name: str
     env_id: str
     entry_point: str
+    vector_entry_point: str
 
     def env_class(self) -> type:
         module, cls = self.entry_point.split(":")
@@ -23,9 +25,10 @@ class Robot:
 
 
 ROBOTS: tuple[Robot, ...] = (
-    Robot("planar", "TargetTrack-Planar-v0", "tt_envs.envs.planar:PlanarWallEnv"),
-    Robot("puma", "TargetTrack-PUMA-v0", "tt_envs.envs.puma:PumaWallEnv"),
-    Robot("stewart", "TargetTrack-Stewart-v0", "tt_envs.envs.stewart:StewartPlaneEnv"),
+    Robot("planar", "TargetTrack-Planar-v0", "tt_envs.envs.planar:PlanarWallEnv", "tt_envs.vector:PlanarVectorEnv"),
+    Robot("puma", "TargetTrack-PUMA-v0", "tt_envs.envs.puma:PumaWallEnv", "tt_envs.vector:PumaVectorEnv"),
+    Robot("stewart", "TargetTrack-Stewart-v0", "tt_envs.envs.stewart:StewartPlaneEnv",
+          "tt_envs.vector:StewartVectorEnv"),
 )
 
 #: Gymnasium id -> entry point.

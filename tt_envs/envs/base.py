@@ -26,7 +26,7 @@ from gymnasium import spaces
 from tt_envs import scenarios
 from tt_envs.control.laws import _Law
 from tt_envs.envs.options import ACTION_MODES, SharedOptions, argument_rows, positive
-from tt_envs.envs.records import Batch, StepRecord, record
+from tt_envs.envs.records import Batch, StepRecord, record, take_batch_slot
 from tt_envs.metrics import error_summary, masked_norms
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
@@ -166,7 +166,8 @@ class TargetTrackEnv(gym.Env):
 
         n, nu, N = self.n_task, self.n_u, self.n_physics
         # Every per-env buffer is a row of a batch buffer (a single env is a batch of one; records.py).
-        self._batch = batch = batch or Batch(1, 0)
+        # A vector env hands its row through records.batch_slot (taken once, by this env).
+        self._batch = batch = batch or take_batch_slot() or Batch(1, 0)
         z = batch.zeros
         # Task-space state of the current physics step (the hot path's buffers).
         self._x, self._v, self._x_d, self._v_d = (z(f"st.{k}", n) for k in ("x", "v", "x_d", "v_d"))

@@ -17,7 +17,10 @@ arrays themselves, with no stacking.
 
 from __future__ import annotations
 
+import threading
 from collections import namedtuple
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -65,6 +68,33 @@ class Batch:
         elif full.shape[1:] != shape or full.dtype != np.dtype(dtype):
             raise ValueError(f"batch buffer {name!r} is {full.shape[1:]} {full.dtype}, asked for {shape} {dtype}")
         return full[self.index]
+
+
+_SLOT = threading.local()
+
+
+@contextmanager
+def batch_slot(batch: Batch) -> Iterator[None]:
+    """Inside this block, the next env constructed (and only that one) allocates its buffers as
+    ``batch`` (a row of a vector env's batch; :func:`take_batch_slot`).
+
+    How a vector env (``tt_envs.vector``) reaches the base class without a user keyword: the robots'
+    constructors take only user keywords and do not forward a batch. Thread-local, so envs built
+    at the same time in other threads are not affected.
+    """
+    previous = getattr(_SLOT, "batch", None)
+    _SLOT.batch = batch
+    try:
+        yield
+    finally:
+        _SLOT.batch = previous
+
+
+def take_batch_slot() -> Batch | None:
+    """The batch of the innermost :func:`batch_slot` block, once (then None), or None outside one."""
+    batch = getattr(_SLOT, "batch", None)
+    _SLOT.batch = None
+    return batch
 
 
 @structref.register
