@@ -30,10 +30,13 @@ Conventions (Gymnasium 1.x vector API, as ``SyncVectorEnv``):
   ``scenario`` for the envs whose episode ended.
 
 ``inner_loop="python"`` (the reference loop) has no compiled step to batch and is refused.
+
+Threads: numba's ``workqueue`` layer unless ``NUMBA_THREADING_LAYER`` says otherwise (see below).
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -51,6 +54,16 @@ from tt_envs.registry import robot as find_robot
 __all__ = ["PlanarVectorEnv", "PumaVectorEnv", "StewartVectorEnv", "TargetTrackVectorEnv", "max_threads"]
 
 _BATCH_STEPS: dict[Callable, Callable] = {}
+
+# Numba's threading layer, unless the user chose one (NUMBA_THREADING_LAYER): workqueue. Its default
+# here is OpenMP (libgomp), whose workers spin at the end of each parallel region; on the shared 2-core
+# machine (load above 2) a 2-thread step of 8 PUMA envs then ran 10x slower than 1 thread (1000 vs
+# 11000 agent steps/s), where workqueue ran as fast as 1 thread or faster. Workqueue cannot run two
+# parallel calls at once from different Python threads (numba aborts): step each vector env from one
+# thread, or set NUMBA_THREADING_LAYER=omp (OMP_WAIT_POLICY=passive avoids the spinning).
+# This has to happen before the process's first parallel launch, which fixes the layer.
+if "NUMBA_THREADING_LAYER" not in os.environ and numba.config.THREADING_LAYER == "default":
+    numba.config.THREADING_LAYER = "workqueue"
 
 
 def max_threads() -> int:

@@ -43,8 +43,9 @@ def record(name: str, **fields: Any) -> tuple:
 class Batch:
     """Allocates per-env buffers with a leading batch axis of ``size`` rows.
 
-    ``zeros(shape)`` returns the whole ``(size, *shape)`` array; ``row(array)`` the row of env
-    ``index``. A single env is ``Batch(1, 0)``.
+    ``zeros(name, shape)`` returns env ``index``'s row of the ``(size, *shape)`` array ``arrays[name]``
+    (made on first use; its rows are C-contiguous and do not share cache lines); ``row(index)`` the
+    allocator of another env of the batch. A single env is ``Batch(1, 0)``.
     """
 
     def __init__(self, size: int = 1, index: int = 0):
@@ -64,13 +65,33 @@ class Batch:
         shape = (shape,) if isinstance(shape, int) else tuple(shape)
         full = self.arrays.get(name)
         if full is None:
-            full = self.arrays[name] = np.zeros((self.size, *shape), dtype=dtype)
+            full = self.arrays[name] = _padded_zeros(self.size, shape, dtype)
         elif full.shape[1:] != shape or full.dtype != np.dtype(dtype):
             raise ValueError(f"batch buffer {name!r} is {full.shape[1:]} {full.dtype}, asked for {shape} {dtype}")
         return full[self.index]
 
 
 _SLOT = threading.local()
+
+
+#: Rows of a batch of several envs start ROW_ALIGN bytes apart (at least): threads stepping
+#: neighbouring envs then never write the same cache line (two 64-byte lines, as Intel's adjacent-line
+#: prefetch pairs them). Without it, 2 threads on 8 envs ran slower than 1: every physics step writes
+#: the small per-env state rows (st.x, out.k, ...), 48 bytes each.
+ROW_ALIGN = 128
+
+
+def _padded_zeros(size: int, shape: tuple[int, ...], dtype: Any) -> np.ndarray:
+    """A zero ``(size, *shape)`` array whose rows are C-contiguous and start ROW_ALIGN bytes apart
+    (a view of a wider buffer; a batch of one is a plain array)."""
+    dtype = np.dtype(dtype)
+    count = int(np.prod(shape, dtype=np.int64))
+    if size == 1 or count == 0:
+        return np.zeros((size, *shape), dtype=dtype)
+    per_line = max(1, ROW_ALIGN // dtype.itemsize)
+    padded = -(-count // per_line) * per_line
+    flat = np.zeros((size, padded), dtype=dtype)
+    return flat[:, :count].reshape(size, *shape)  # splits the contiguous axis only: a view, no copy
 
 
 @contextmanager
