@@ -238,7 +238,7 @@ def train(cfg: dict[str, Any], out: Path, *, resume: bool = False, overwrite: bo
         "name": cfg["name"], "env_id": cfg["env_id"], "algorithm": cfg["algorithm"],
         "timesteps": int(model.num_timesteps), "episodes": state.episodes,
         "wall_time_s": state.wall_s(), "wall_time_this_process_s": time.perf_counter() - t_wall0,
-        "n_envs": cfg["n_envs"], "seed": cfg["seed"], "cpu_count": os.cpu_count(),
+        "n_envs": cfg["n_envs"], "vec_env": cfg["vec_env"], "seed": cfg["seed"], "cpu_count": os.cpu_count(),
         "resumed_from_timesteps": ckpt.steps if ckpt is not None else None,
     }
     if heldout_set is not None:

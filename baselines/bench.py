@@ -3,6 +3,7 @@
     tt-bench                 # every registered env, full sizes -> bench/bench.json, bench.md, law_scaling.png
     tt-bench --quick         # small sizes (a smoke run, used by the tests)
     tt-bench --envs TargetTrack-Planar-v0
+    tt-bench --vector        # batched vector env vs SubprocVecEnv / AsyncVectorEnv -> bench/vector.json, vector.md
 
 Per env, side by side in one run:
 
@@ -391,6 +392,158 @@ def plot_scaling(path: Path, scaling: dict[str, list[float]]) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+# ------------------------------------------------------------------ vector envs (tt_envs.vector)
+#: Batch sizes and thread counts of the vector-env section (``--vector``).
+VECTOR_SIZES = (1, 2, 4, 8, 16)
+VECTOR_THREADS = (1, 2)
+
+
+def _wall_rate(fn: Callable[[], Any], agent_steps: int, rounds: int) -> float:
+    """Median over ``rounds`` of ``agent_steps`` / wall-clock seconds of ``fn()`` (wall clock, not CPU
+    time: threads are what is measured)."""
+    rates = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        fn()
+        rates.append(agent_steps / (time.perf_counter() - t0))
+    return float(np.median(rates))
+
+
+def _vector_runner(venv: Any, n: int, calls: int, sb3: bool = False) -> Callable[[], None]:
+    """Reset and warm ``venv`` up; return a function stepping it ``calls`` times with zero actions
+    (episodes end by the env's own autoreset: one step in 750 at the defaults)."""
+    zero = np.zeros((n, *(venv.action_space.shape if sb3 else venv.single_action_space.shape)))
+    if sb3:
+        venv.reset()
+    else:
+        venv.reset(seed=0)
+    venv.step(zero)  # warm up: compiles in this process or the workers
+
+    def run() -> None:
+        for _ in range(calls):
+            venv.step(zero)
+
+    return run
+
+
+def bench_vector(env_id: str, sizes: tuple[int, ...] = VECTOR_SIZES, threads: tuple[int, ...] = VECTOR_THREADS,
+                 agent_steps: int = 800, rounds: int = 5, subproc: bool = True, async_: bool = True
+                 ) -> dict[str, Any]:
+    """Agent and physics steps per second of the batched vector env (``tt_envs.vector``) for each
+    batch size and thread count, beside one env's ``env.step``, SB3's ``SubprocVecEnv`` and
+    Gymnasium's ``AsyncVectorEnv`` with the same N, and a Python loop of ``mj_step`` (wall clock,
+    median of ``rounds``; each timing about ``agent_steps`` agent steps in all). The one env, the
+    raw loop and every batched configuration run in alternating rounds, so that the machine's load
+    changes move them alike; the process-based envs run afterwards, one N at a time (their workers
+    would load the machine while idle-waiting otherwise)."""
+    from tt_envs.vector import TargetTrackVectorEnv, max_threads
+
+    env = gym.make(env_id)
+    base = env.unwrapped
+    fs = int(base.frame_skip)
+    zero = np.zeros(env.action_space.shape)
+    env.reset(seed=0)
+    env.step(zero)
+
+    def single() -> None:
+        for _ in range(agent_steps):
+            *_, terminated, truncated, _ = env.step(zero)
+            if terminated or truncated:
+                env.reset(seed=0)
+
+    n_raw = agent_steps * fs // 4
+    raw = _raw_loop(base.model, base.data.qpos.copy(), n_raw)
+    usable = [t for t in threads if t <= max_threads()]
+    name = tt_envs.registry.robot(env_id).name
+    batched: dict[str, tuple[Any, Callable[[], None], int]] = {}
+    for n in sizes:
+        for th in usable:
+            venv = TargetTrackVectorEnv(n, robot=name, num_threads=th)
+            calls = max(1, agent_steps // n)
+            batched[f"{n}x{th}"] = (venv, _vector_runner(venv, n, calls), n * calls)
+    samples: dict[str, list[float]] = {key: [] for key in ("raw", "single", *batched)}
+
+    def timed(fn: Callable[[], None], count: int) -> float:
+        t0 = time.perf_counter()
+        fn()
+        return count / (time.perf_counter() - t0)
+
+    for _ in range(rounds):
+        samples["raw"].append(timed(raw, n_raw))
+        samples["single"].append(timed(single, agent_steps))
+        for key, (_, run, count) in batched.items():
+            samples[key].append(timed(run, count))
+    env.close()
+    for venv, _, _ in batched.values():
+        venv.close()
+    import numba
+
+    med = {key: float(np.median(v)) for key, v in samples.items()}
+    out: dict[str, Any] = {"frame_skip": fs, "sizes": list(sizes), "threads": usable, "max_threads": max_threads(),
+                           "threading_layer": numba.threading_layer(), "rounds": rounds,
+                           "raw_physics_per_s": med["raw"], "single_agent_per_s": med["single"],
+                           "batched": {key: med[key] for key in batched}, "subproc": {}, "async": {}}
+    for n in sizes:
+        calls = max(1, agent_steps // n)
+        if subproc:
+            from stable_baselines3.common.vec_env import SubprocVecEnv
+
+            from agents.envs import EnvFactory
+
+            venv = SubprocVecEnv([EnvFactory(env_id) for _ in range(n)], start_method="forkserver")
+            out["subproc"][str(n)] = _wall_rate(_vector_runner(venv, n, calls, sb3=True), n * calls, rounds)
+            venv.close()
+        if async_:
+            venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="async")
+            out["async"][str(n)] = _wall_rate(_vector_runner(venv, n, calls), n * calls, rounds)
+            venv.close()
+    return out
+
+
+def vector_markdown(results: dict[str, Any]) -> str:
+    """The vector-env section as markdown: one table per env."""
+    lines = ["# tt-bench --vector", "",
+             "Agent steps per second of all envs together (wall clock, median of rounds; zero action, nominal TT, "
+             "default agent step). Physics steps = agent steps x frame_skip. `batched NxT` = the batched vector env "
+             "(tt_envs.vector) with N envs on T threads; SubprocVecEnv (SB3) and AsyncVectorEnv (Gymnasium) use one "
+             "process per env. Per core = batched physics steps/s / (T x a Python loop of mj_step's).", ""]
+    for env_id, r in results["envs"].items():
+        fs = r["frame_skip"]
+        single = r["single_agent_per_s"]
+        threads = r["threads"]
+        lines += [f"## {env_id}", "",
+                  f"one env (env.step): {single:.0f} agent steps/s = {single * fs:.0f} physics steps/s; raw mj_step "
+                  f"loop: {r['raw_physics_per_s']:.0f} physics steps/s; frame_skip {fs}; threading layer "
+                  f"{r['threading_layer']}, {r['max_threads']} threads available.", "",
+                  "| N | " + " | ".join(f"batched {t} thr" for t in threads) + " | SubprocVecEnv | AsyncVectorEnv "
+                  f"| batched {threads[-1]} thr physics steps/s | x one env | x SubprocVecEnv | per core / raw |",
+                  "|---" * (len(threads) + 7) + "|"]
+        for n in r["sizes"]:
+            b = [r["batched"][f"{n}x{t}"] for t in threads]
+            sp, asy = r["subproc"].get(str(n), float("nan")), r["async"].get(str(n), float("nan"))
+            best = b[-1]
+            lines.append(f"| {n} | " + " | ".join(f"{x:.0f}" for x in b) + f" | {sp:.0f} | {asy:.0f} "
+                         f"| {best * fs:.0f} | {best / single:.2f} | {best / sp:.2f} "
+                         f"| {best * fs / (threads[-1] * r['raw_physics_per_s']):.2f} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def vector_main(args: argparse.Namespace, env_ids: list[str]) -> int:
+    """``tt-bench --vector``: the vector-env section alone -> vector.json, vector.md."""
+    sizes = (1, 2) if args.quick else VECTOR_SIZES
+    results: dict[str, Any] = {"quick": args.quick, "numpy": np.__version__, "mujoco": mujoco.__version__, "envs": {}}
+    for env_id in tqdm(env_ids, desc="tt-bench --vector", unit="env"):
+        results["envs"][env_id] = bench_vector(env_id, sizes, agent_steps=40 if args.quick else 800,
+                                               rounds=2 if args.quick else 5, subproc=not args.no_subproc,
+                                               async_=not args.no_async)
+    args.out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(args.out / "vector.json", results)
+    atomic_write_text(args.out / "vector.md", vector_markdown(results))
+    print(vector_markdown(results))
+    return 0
+
+
 def markdown(results: dict[str, Any]) -> str:
     lines = ["# tt-bench", "",
              "env.step at the default agent step against a bare Python loop of mj_step on the same model "
@@ -441,12 +594,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--envs", nargs="*", default=None, help=f"env ids (default: all of {list(tt_envs.ENV_IDS)})")
     p.add_argument("--no-async", action="store_true", help="skip the async vector-env measurement")
     p.add_argument("--no-gym", action="store_true", help="skip Gymnasium's Reacher-v5 / HalfCheetah-v5 reference")
+    p.add_argument("--vector", action="store_true",
+                   help="only the vector-env section (batched env vs SubprocVecEnv and AsyncVectorEnv, N = "
+                        f"{', '.join(map(str, VECTOR_SIZES))}; default env: PUMA) -> vector.json, vector.md")
+    p.add_argument("--no-subproc", action="store_true", help="--vector: skip SubprocVecEnv (needs stable-baselines3)")
     args = p.parse_args(argv)
-    env_ids = args.envs or list(tt_envs.ENV_IDS)
+    env_ids = args.envs or (["TargetTrack-PUMA-v0"] if args.vector else list(tt_envs.ENV_IDS))
     bad = [e for e in env_ids if e not in tt_envs.ENV_IDS]
     if bad:
         print(f"tt-bench: unknown env id(s) {bad}; registered: {list(tt_envs.ENV_IDS)}", file=sys.stderr)
         return 2
+    if args.vector:
+        return vector_main(args, env_ids)
     repeats = 2 if args.quick else 5
     n_phys = 300 if args.quick else 5000
     n_agent = 20 if args.quick else 250

@@ -53,7 +53,7 @@ from tt_envs.registry import robot as find_robot
 
 __all__ = ["PlanarVectorEnv", "PumaVectorEnv", "StewartVectorEnv", "TargetTrackVectorEnv", "max_threads"]
 
-_BATCH_STEPS: dict[Callable, Callable] = {}
+_BATCH_STEPS: dict[tuple[Callable, bool], Callable] = {}
 
 # Numba's threading layer, unless the user chose one (NUMBA_THREADING_LAYER): workqueue. Its default
 # here is OpenMP (libgomp), whose workers spin at the end of each parallel region; on the shared 2-core
@@ -71,22 +71,34 @@ def max_threads() -> int:
     return int(numba.config.NUMBA_NUM_THREADS)
 
 
-def batch_step_of(agent_step: Callable) -> Callable:
+def batch_step_of(agent_step: Callable, parallel: bool = True) -> Callable:
     """``batch_step(recs, actions, active, ok, num_threads)``: ``agent_step`` on every env ``b`` with
     ``active[b]``, in a ``prange`` loop over the typed list of records (memoised per agent step, so a
-    process compiles it once per (robot, law) whatever N is)."""
-    fn = _BATCH_STEPS.get(agent_step)
+    process compiles it once per (robot, law) whatever N is).
+
+    ``parallel=False`` is the same loop compiled serially, for one thread: a parallel launch wakes a
+    pool thread and waits for it even with one thread (about 45 µs here, a third of a PUMA step)."""
+    key = (agent_step, parallel)
+    fn = _BATCH_STEPS.get(key)
     if fn is None:
+        if parallel:
 
-        @njit(parallel=True, nogil=True)
-        def batch_step(recs, actions, active, ok, num_threads):
-            numba.set_num_threads(num_threads)
-            for j in prange(actions.shape[0]):
-                b = np.int64(j)  # prange's index is unsigned; a typed list takes a signed one
-                if active[b]:
-                    ok[b] = agent_step(recs[b], actions[b])
+            @njit(parallel=True, nogil=True)
+            def batch_step(recs, actions, active, ok, num_threads):
+                numba.set_num_threads(num_threads)
+                for j in prange(actions.shape[0]):
+                    b = np.int64(j)  # prange's index is unsigned; a typed list takes a signed one
+                    if active[b]:
+                        ok[b] = agent_step(recs[b], actions[b])
+        else:
 
-        fn = _BATCH_STEPS[agent_step] = batch_step
+            @njit(nogil=True)
+            def batch_step(recs, actions, active, ok, num_threads):
+                for b in range(actions.shape[0]):
+                    if active[b]:
+                        ok[b] = agent_step(recs[b], actions[b])
+
+        fn = _BATCH_STEPS[key] = batch_step
     return fn
 
 
@@ -169,6 +181,7 @@ class TargetTrackVectorEnv(VectorEnv):
         self._all = np.ones(self.num_envs, dtype=np.bool_)
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
         self._action_shape = (self.num_envs, *self.single_action_space.shape)
+        self._selection = np.stack([env.delta for env in self.envs])  # constant: info["selection"]
 
     # ------------------------------------------------------------ the engine
     def _compile(self) -> None:
@@ -178,7 +191,7 @@ class TargetTrackVectorEnv(VectorEnv):
         for env in self.envs:
             recs.append(env._rec)
         self._recs = recs
-        self._batch_step = batch_step_of(self.envs[0]._step_fns.agent_step)
+        self._batch_step = batch_step_of(self.envs[0]._step_fns.agent_step, parallel=self.num_threads > 1)
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         """``actions`` as a C-contiguous float64 ``(num_envs, k)`` array; refuses other kinds, shapes and
@@ -255,7 +268,7 @@ class TargetTrackVectorEnv(VectorEnv):
             "time": np.array([env.data.time for env in self.envs]),
             "x": a["out.x"].copy(), "x_des": a["out.x_des"].copy(), "f": a["out.f"].copy(),
             "f_des": a["out.f_des"].copy(),
-            "selection": np.stack([env.delta for env in self.envs]),
+            "selection": self._selection.copy(),
             "reward_position": a["out.reward_position"][:, 0].copy(),
             "reward_force": a["out.reward_force"][:, 0].copy(),
             "in_contact": a["out.in_contact"][:, 0].copy(), "contact_fraction": a["out.contact_fraction"][:, 0].copy(),
