@@ -295,8 +295,6 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
 
     _need(cfg["vec_env"] in VEC_ENV_KINDS and isinstance(cfg["vec_env"], str),
           f"vec_env={cfg['vec_env']!r} is not allowed; choose one of {list(VEC_ENV_KINDS)}")
-    _need(not (cfg["vec_env"] == "batched" and cfg["env_kwargs"].get("inner_loop") == "python"),
-          "vec_env='batched' batches the compiled step; env_kwargs.inner_loop='python' needs vec_env: dummy or subproc")
     for key in ("seed", "checkpoint_freq"):
         _need(_is_int(cfg[key]) and cfg[key] >= 0, f"{key}={cfg[key]!r} must be an integer >= 0")
 

@@ -58,7 +58,12 @@ def resolve_config(args: argparse.Namespace) -> dict[str, Any]:
     for key, value in (("total_timesteps", args.timesteps), ("n_envs", args.n_envs), ("seed", args.seed)):
         if value is not None:
             overrides.append(f"{key}={value}")
-    return load_config(args.config, overrides)
+    cfg = load_config(args.config, overrides)
+    # Checked here, not in the config reader: tt-tune reads the same configs and builds no vector env.
+    if cfg["vec_env"] == "batched" and cfg["env_kwargs"].get("inner_loop") == "python":
+        raise ConfigError(f"{args.config}: vec_env='batched' batches the compiled step; env_kwargs.inner_loop="
+                          "'python' needs vec_env: dummy or subproc (--set vec_env=dummy)")
+    return cfg
 
 
 def _comparable(cfg: dict[str, Any]) -> dict[str, Any]:

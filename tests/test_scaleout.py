@@ -271,7 +271,8 @@ def test_sweep_trains_each_seed_as_a_trial_and_records_its_run_dir(pg_url, tmp_p
     runs, heldout = tmp_path / "runs", short_heldout(tmp_path)
     argv = ["--config", str(PUMA), "--seeds", "0", "1", "--runs-dir", str(runs), "--timesteps", "64", "--n-envs", "1",
             "--env-kwargs", "episode_length=0.3", "inner_loop=python", "--set", f"eval.heldout={heldout}",
-            "eval.eval_freq=64", "hyperparameters.n_steps=32", "hyperparameters.batch_size=32", "checkpoint_freq=0",
+            "vec_env=dummy", "eval.eval_freq=64", "hyperparameters.n_steps=32", "hyperparameters.batch_size=32",
+            "checkpoint_freq=0",
             "--storage", pg_url, "--study-name", "sweep", "--quiet", *FAST_HEARTBEAT]
     assert sweep_main(argv) == 0
     summary = json.loads((runs / "sweep.json").read_text())

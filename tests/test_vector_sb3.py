@@ -85,14 +85,20 @@ BASE = {"name": "t", "env_id": ENV_ID, "env_kwargs": {"agent_dt": 15.0}, "algori
         "total_timesteps": 10}
 
 
-def test_train_config_vec_env():
+def test_train_config_vec_env(tmp_path, capsys):
     assert validate(BASE, check_env=False)["vec_env"] == "batched"
     for kind in ("batched", "subproc", "dummy"):
         assert validate({**BASE, "vec_env": kind}, check_env=False)["vec_env"] == kind
     with pytest.raises(ConfigError, match=r"vec_env='threads' is not allowed; choose one of \['batched', 'subproc', "
                                           r"'dummy'\]"):
         validate({**BASE, "vec_env": "threads"}, check_env=False)
-    with pytest.raises(ConfigError, match="env_kwargs.inner_loop='python' needs vec_env: dummy or subproc"):
-        validate({**BASE, "env_kwargs": {"inner_loop": "python"}}, check_env=False)
+    # tt-train refuses the Python loop on the batched env before anything runs (tt-tune reads the same
+    # configs and builds no vector env, so the config reader itself accepts it).
+    from agents.train import main as train_main
+
+    validate({**BASE, "env_kwargs": {"inner_loop": "python"}}, check_env=False)
+    assert train_main(["--config", "configs/train/puma_gains.yaml", "--env-kwargs", "inner_loop=python",
+                       "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    assert "env_kwargs.inner_loop='python' needs vec_env: dummy or subproc" in capsys.readouterr().err
     with pytest.raises(ValueError, match="vec_env='batched' needs every env built alike"):
         make_vec_env([EnvFactory(ENV_ID, KW, [{"stiffness": 1e4}])], kind="batched")
