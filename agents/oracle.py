@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from agents.config import ConfigError, load_config
-from agents.storage import DEFAULT_GRACE_S, DEFAULT_HEARTBEAT_S, DEFAULT_MAX_RETRY
+from agents.storage import add_worker_arguments
 
 
 def scenario_settings(cfg: dict[str, Any], heldout: str, first: int, *, trials: int, sampler: str, seed: int,
@@ -107,11 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--storage", default=None, metavar="URL", help="as tt-tune --storage")
     s.add_argument("--study-name", default=None, metavar="PREFIX", help="scenario studies are PREFIX.SCENARIO")
     s.add_argument("--study-workers", type=int, default=1, metavar="N", help="local worker processes")
-    s.add_argument("--heartbeat-interval", type=int, default=DEFAULT_HEARTBEAT_S, metavar="S")
-    s.add_argument("--grace-period", type=int, default=DEFAULT_GRACE_S, metavar="S")
-    s.add_argument("--max-retry", type=int, default=DEFAULT_MAX_RETRY, metavar="N")
-    s.add_argument("--worker-index", type=int, default=None, help=argparse.SUPPRESS)
-    s.add_argument("--no-export", action="store_true", help=argparse.SUPPRESS)
+    add_worker_arguments(s)
     return p
 
 

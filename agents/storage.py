@@ -53,6 +53,22 @@ HEARTBEAT_ATTR = "tt:heartbeat"
 DEFAULT_HEARTBEAT_S = 10
 DEFAULT_GRACE_S = 30
 DEFAULT_MAX_RETRY = 3
+
+
+def add_worker_arguments(group: Any) -> None:
+    """The options every shared-study worker takes (tt-tune, tt-oracle, tt-sweep), on an argparse group."""
+    import argparse
+
+    group.add_argument("--heartbeat-interval", type=int, default=DEFAULT_HEARTBEAT_S, metavar="S",
+                       help=f"seconds between a running trial's heartbeats (default {DEFAULT_HEARTBEAT_S})")
+    group.add_argument("--grace-period", type=int, default=DEFAULT_GRACE_S, metavar="S",
+                       help=f"a running trial without heartbeat for S seconds is failed and retried (default "
+                            f"{DEFAULT_GRACE_S})")
+    group.add_argument("--max-retry", type=int, default=DEFAULT_MAX_RETRY, metavar="N",
+                       help=f"retries of one trial whose workers died (default {DEFAULT_MAX_RETRY})")
+    # Set by --study-workers for its children only.
+    group.add_argument("--worker-index", type=int, default=None, help=argparse.SUPPRESS)
+    group.add_argument("--no-export", action="store_true", help=argparse.SUPPRESS)
 POSTGRES_SCHEMES = ("postgresql", "postgres", "postgresql+psycopg")
 JOURNAL_SUFFIXES = (".journal", ".log")
 STORAGE_SYNTAX = ("postgresql://USER[:PASSWORD]@HOST[:PORT]/DATABASE, journal:PATH, or a PATH ending in "

@@ -46,7 +46,7 @@ import numpy as np
 
 from agents.config import ConfigError, load_config, yaml_dump
 from agents.envs import EnvFactory, env_properties, without_randomize
-from agents.storage import DEFAULT_GRACE_S, DEFAULT_HEARTBEAT_S, DEFAULT_MAX_RETRY
+from agents.storage import add_worker_arguments
 
 DEFAULT_EPISODES_PER_TRIAL = 8
 
@@ -448,16 +448,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "episode processes inside one trial)")
     s.add_argument("--export", action="store_true",
                    help="only write --out from the study's best trial so far (no --config needed), then exit")
-    s.add_argument("--heartbeat-interval", type=int, default=DEFAULT_HEARTBEAT_S, metavar="S",
-                   help=f"seconds between a running trial's heartbeats (default {DEFAULT_HEARTBEAT_S})")
-    s.add_argument("--grace-period", type=int, default=DEFAULT_GRACE_S, metavar="S",
-                   help=f"a running trial without heartbeat for S seconds is failed and retried (default "
-                        f"{DEFAULT_GRACE_S})")
-    s.add_argument("--max-retry", type=int, default=DEFAULT_MAX_RETRY, metavar="N",
-                   help=f"retries of one trial whose workers died (default {DEFAULT_MAX_RETRY})")
-    # Set by --study-workers for its children only.
-    s.add_argument("--worker-index", type=int, default=None, help=argparse.SUPPRESS)
-    s.add_argument("--no-export", action="store_true", help=argparse.SUPPRESS)
+    add_worker_arguments(s)
     return p
 
 
