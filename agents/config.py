@@ -129,6 +129,14 @@ def parse_assignment(text: str) -> tuple[list[str], Any]:
     return key.split("."), parsed
 
 
+def cli_overrides(sets: Sequence[str], env_kwargs: Sequence[str], **values: Any) -> list[str]:
+    """The ``dotted.key=value`` overrides a CLI's ``--set``, ``--env-kwargs`` and value options give
+    (options left at None are not overrides)."""
+    out = list(sets) + [f"env_kwargs.{kv}" for kv in env_kwargs]
+    out += [f"{key}={value}" for key, value in values.items() if value is not None]
+    return out
+
+
 def apply_overrides(raw: Mapping[str, Any], assignments: Sequence[str]) -> dict[str, Any]:
     """A deep copy of ``raw`` with each ``dotted.key=value`` assignment applied (created if missing)."""
     out = copy.deepcopy(dict(raw))

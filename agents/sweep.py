@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.config import ConfigError, load_config
+from agents.config import ConfigError, cli_overrides, load_config
 from agents.storage import add_worker_arguments
 
 #: Settings two sweep workers may differ in (paths of this machine).
@@ -132,11 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.study_workers < 1:
             raise ConfigError(f"--study-workers={args.study_workers} must be >= 1")
-        overrides = list(args.sets) + [f"env_kwargs.{kv}" for kv in args.env_kwargs]
-        for key, value in (("total_timesteps", args.timesteps), ("n_envs", args.n_envs)):
-            if value is not None:
-                overrides.append(f"{key}={value}")
-        cfg = load_config(args.config, overrides)
+        cfg = load_config(args.config, cli_overrides(args.sets, args.env_kwargs, total_timesteps=args.timesteps,
+                                                     n_envs=args.n_envs))
         runs_dir = args.runs_dir or Path("runs") / "sweeps" / cfg["name"]
         settings = sweep_settings(cfg, list(args.seeds), config_path=str(args.config), runs_dir=runs_dir)
         spec, storage = _open_study_storage(args)

@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.config import ConfigError, algorithm_class, load_config, resolve_policy_kwargs, yaml_dump
+from agents.config import ConfigError, algorithm_class, cli_overrides, load_config, resolve_policy_kwargs, yaml_dump
 from baselines.cli import OneLineArgumentParser, OutputDirError, check_output_dir, fail
 from baselines.io import atomic_write_json, atomic_write_text
 
@@ -54,11 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def resolve_config(args: argparse.Namespace) -> dict[str, Any]:
-    overrides = list(args.sets) + [f"env_kwargs.{kv}" for kv in args.env_kwargs]
-    for key, value in (("total_timesteps", args.timesteps), ("n_envs", args.n_envs), ("seed", args.seed)):
-        if value is not None:
-            overrides.append(f"{key}={value}")
-    cfg = load_config(args.config, overrides)
+    cfg = load_config(args.config, cli_overrides(args.sets, args.env_kwargs, total_timesteps=args.timesteps,
+                                                 n_envs=args.n_envs, seed=args.seed))
     # Checked here, not in the config reader: tt-tune reads the same configs and builds no vector env.
     if cfg["vec_env"] == "batched" and cfg["env_kwargs"].get("inner_loop") == "python":
         raise ConfigError(f"{args.config}: vec_env='batched' batches the compiled step; env_kwargs.inner_loop="

@@ -292,8 +292,8 @@ class TargetTrackEnv(gym.Env):
 
         own = {k: p.default for k, p in inspect.signature(cls.__init__).parameters.items()
                if p.kind is p.POSITIONAL_OR_KEYWORD and k != "self"}
-        defaults = {f: getattr(SharedOptions(), f) for f in SharedOptions.names()}
-        defaults.update(cls.shared_defaults)
+        shared = SharedOptions.resolve({}, cls.shared_defaults)
+        defaults = {f: getattr(shared, f) for f in SharedOptions.names()}
         return {**own, **defaults}
 
     def _accept_keywords(self, local_vars: Mapping[str, Any], options: Mapping[str, Any]) -> SharedOptions:
