@@ -60,14 +60,20 @@ class HeldoutError(ValueError):
 
 
 # ----------------------------------------------------------------------------- the held-out set
-def robot_of_suite(suite: str) -> str | None:
-    """``"heldout-puma"`` -> ``"puma"``; ``None`` for a paper suite name."""
+def set_of_suite(suite: str) -> str | None:
+    """``"heldout-puma-force_steps"`` -> ``"puma-force_steps"`` (the held-out set); ``None`` for a paper suite."""
     return suite[len(HELDOUT_PREFIX):] if suite.startswith(HELDOUT_PREFIX) else None
 
 
+def robot_of_suite(suite: str) -> str | None:
+    """``"heldout-puma"`` and ``"heldout-puma-force_steps"`` -> ``"puma"``; ``None`` for a paper suite name."""
+    name = set_of_suite(suite)
+    return None if name is None else name.split("-", 1)[0]
+
+
 def heldout_suite_names() -> list[str]:
-    """``heldout-ROBOT`` for every robot with a held-out file in ``configs/heldout/``."""
-    return [f"{HELDOUT_PREFIX}{r}" for r in sc.ROBOT_ENV_IDS if (Path(sc.HELDOUT_DIR) / f"{r}.yaml").is_file()]
+    """``heldout-ROBOT`` (stationary family) and ``heldout-ROBOT-FAMILY`` for every shipped held-out set."""
+    return [f"{HELDOUT_PREFIX}{n}" for n in sc.heldout_names() if (Path(sc.HELDOUT_DIR) / f"{n}.yaml").is_file()]
 
 
 def robot_of_env_id(env_id: str) -> str | None:
@@ -76,12 +82,11 @@ def robot_of_env_id(env_id: str) -> str | None:
 
 def load_heldout_set(suite: str, path: str | Path | None = None):
     """The held-out set of ``suite`` (``heldout-ROBOT``), or the file ``path`` (which must be that robot's)."""
-    robot = robot_of_suite(suite)
-    if robot not in sc.ROBOT_ENV_IDS:
-        raise HeldoutError(f"no held-out suite {suite!r}; held-out suites: "
-                           f"{[HELDOUT_PREFIX + r for r in sc.ROBOT_ENV_IDS]}")
+    robot, name = robot_of_suite(suite), set_of_suite(suite)
+    if robot not in sc.ROBOT_ENV_IDS or (path is None and name not in sc.heldout_names()):
+        raise HeldoutError(f"no held-out suite {suite!r}; held-out suites: {heldout_suite_names()}")
     try:
-        heldout = sc.load_heldout(str(path) if path is not None else robot)
+        heldout = sc.load_heldout(str(path) if path is not None else name)
     except (OSError, ValueError, KeyError, TypeError, yaml.YAMLError) as exc:
         raise HeldoutError(f"cannot load the held-out set {path or robot!r}: {exc}") from None
     if heldout.env_id != sc.ROBOT_ENV_IDS[robot]:

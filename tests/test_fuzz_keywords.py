@@ -20,7 +20,8 @@ VALID: dict[str, set[str]] = {
     "controller": set(), "surface": set(), "disturbance": set(), "trajectory": set(), "pose_source": set(),
     "action_mode": set(), "inner_loop": set(), "render_mode": set(),
     # flags and mappings
-    "gravity": {"bool"}, "randomize": {"bool"}, "gains": set(),
+    "gravity": {"bool"}, "randomize": {"bool"}, "gains": set(), "adaptation_obs": {"bool"},
+    "obs_history": set(),  # a count of agent steps, and it needs adaptation_obs=True
     # numbers with an upper bound (physics, workspace, memory)
     "desired_force": set(), "friction": set(), "trajectory_amplitude": set(), "trajectory_period": set(),
     "wall_stiffness": set(), "wall_damping": set(), "plane_stiffness": set(), "plane_damping": set(),
@@ -33,7 +34,7 @@ VALID: dict[str, set[str]] = {
     "hold_after": {"huge"}, "agent_dt": {"huge"},  # agent_dt >= episode_length: one decision per episode
     "position_weight": {"huge"}, "force_weight": {"huge"}, "position_scale": {"huge"}, "force_scale": {"huge"},
     "divergence_penalty": {"huge"}, "force_limit": {"huge"}, "safety_penalty": {"huge"},
-    "max_joint_speed": {"huge"},
+    "max_joint_speed": {"huge"}, "gain_rate_limit": {"huge"},
 }
 
 CASES = [(r, name, probe) for r in ROBOTS for name in r.env_class().keywords() for probe in PROBES]

@@ -72,7 +72,7 @@ def test_pinning_keeps_the_other_draws_and_validates():
     ({"stiffness": [2e4, 1e4]}, "lo must be <= hi"),
     ({"damping": [0, float("nan")]}, "damping=nan"),
     ({"friction": [0, 1, 2]}, r"must be \[lo, hi\] or one number"),
-    ("yes", "randomize='yes' must be False, True or a dict"),
+    ("yes", "randomize='yes' is not allowed; choose True, False, a dict of ranges or a family"),
 ])
 def test_bad_randomize_is_rejected_clearly(randomize, match):
     with pytest.raises(ValueError, match=match):

@@ -44,3 +44,12 @@ def robot(name_or_env_id: str) -> Robot:
             return r
     raise ValueError(f"no robot {name_or_env_id!r}; robots: {[r.name for r in ROBOTS]}, "
                      f"env ids: {[r.env_id for r in ROBOTS]}")
+
+
+def robot_of_class(cls: type) -> str:
+    """The name of the robot whose env class ``cls`` is (or derives from)."""
+    for klass in cls.__mro__:
+        for r in ROBOTS:
+            if r.entry_point.split(":")[1] == klass.__name__ and r.entry_point.split(":")[0] == klass.__module__:
+                return r.name
+    raise ValueError(f"{cls.__name__} is not a registered robot's env class; robots: {[r.name for r in ROBOTS]}")

@@ -47,7 +47,9 @@ from typing import Any
 
 import numpy as np
 
+from tt_envs import families
 from tt_envs import validation as val
+from tt_envs.families import FAMILIES, FEATURE_KEYS  # noqa: F401  (re-exported)
 from tt_envs.registry import ROBOT_ENV_IDS  # noqa: F401  (re-exported: robot name -> env id)
 from tt_envs.resources import config_dir, config_path
 
@@ -131,6 +133,13 @@ class ScenarioLimits:
     physics_dt: float = 0.0
     stroke: bool = False
     others: Mapping[str, tuple[float, float]] | None = None
+    max_desired_force: float = math.inf
+    episode_length: float = math.inf
+
+    def features(self) -> families.FeatureLimits:
+        """The limits a family feature (``tt_envs.families``) is checked against."""
+        return families.FeatureLimits(force_limit=self.force_limit, max_desired_force=self.max_desired_force,
+                                      episode_length=self.episode_length)
 
     @classmethod
     def of_env(cls, env: Any) -> ScenarioLimits:
@@ -146,7 +155,9 @@ class ScenarioLimits:
         return cls(max_amplitude=float(getattr(env, "max_amplitude", math.inf)),
                    force_limit=float(getattr(env, "force_limit", math.inf)),
                    physics_dt=float(getattr(env, "dt_physics", 0.0)),
-                   stroke=bool(traj is not None and getattr(traj, "kernel_kind", 0) != 0), others=others)
+                   stroke=bool(traj is not None and getattr(traj, "kernel_kind", 0) != 0), others=others,
+                   max_desired_force=float(getattr(env, "max_desired_force", math.inf)),
+                   episode_length=float(getattr(env, "episode_length", math.inf)))
 
 
 def _as_limits(limits: ScenarioLimits | float | None) -> ScenarioLimits:
@@ -166,7 +177,8 @@ def check_value(name: str, value: Any, limits: ScenarioLimits | float | None = N
     """
     lim = _as_limits(limits)
     if not isinstance(name, str) or name not in PARAMETERS:
-        raise ScenarioError(f"{where}: unknown scenario parameter {name!r}; allowed: {list(PARAMETERS)}")
+        raise ScenarioError(f"{where}: unknown scenario parameter {name!r}; allowed: {list(PARAMETERS)} and the "
+                            f"family features {list(FEATURE_KEYS)}")
     b, unit = BOUNDS[name], PARAMETERS[name]
     label = f"{where} {name}" if where == "scenario" else f"{where}: {name}"
     v = val.real(label, value, lo=b.lo, hi=b.hi, lo_open=b.lo_open, hi_open=b.hi_open, unit=unit, reason=b.reason,
@@ -236,9 +248,14 @@ def check_scenario(values: Mapping[str, Any], limits: ScenarioLimits | float | N
     if not isinstance(values, Mapping):
         raise ScenarioError(f"{where}: a scenario must be a mapping name -> value, got "
                             f"{type(values).__name__} {values!r}")
-    out = {k: check_value(k, v, lim, where=where) for k, v in values.items()}
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        if isinstance(k, str) and k in FEATURE_KEYS:
+            out[k] = families.check_feature(k, v, lim.features(), where=where, error=ScenarioError)
+        else:
+            out[k] = check_value(k, v, lim, where=where)
     ranges = dict(lim.others or {})
-    ranges.update({k: (v, v) for k, v in out.items()})
+    ranges.update({k: (v, v) for k, v in out.items() if k in PARAMETERS})
     sources = {k: (" (pinned)" if k in out else " (the env's range or nominal value)") for k in ranges}
     _check_consistency(ranges, lim, where, sources)
     return out
@@ -316,6 +333,14 @@ def draw(rng: np.random.Generator, ranges: Mapping[str, tuple[float, float]],
 
 
 # ------------------------------------------------------------------ held-out sets
+def heldout_name(robot: str, family: str = "stationary") -> str:
+    """The shipped held-out set of a robot and family: ``"puma"`` (stationary), ``"puma-force_steps"``."""
+    return robot if family == "stationary" else f"{robot}-{family}"
+
+
+def heldout_names() -> list[str]:
+    """Every shipped held-out set name, robot by robot (stationary first, then the families)."""
+    return [heldout_name(r, f) for r in ROBOT_ENV_IDS for f, fam in FAMILIES.items() if r in fam.robots]
 #: The shipped held-out scenario files (the repository's configs/heldout/, installed as package data).
 HELDOUT_DIR = config_dir() / "heldout"
 HELDOUT_REQUIRED = ("heldout", "env_id", "scenarios")
@@ -362,10 +387,10 @@ def load_heldout(robot_or_path: str | Path, *, check_env: bool = True) -> Heldou
     and checks every scenario against its limits (force limit, workspace, physics step).
     """
     path = Path(robot_or_path)
-    if str(robot_or_path) in ROBOT_ENV_IDS:
+    if str(robot_or_path) in heldout_names():
         path = config_path(f"heldout/{robot_or_path}.yaml")  # a shipped set: raises naming where it looked
     if not path.is_file():
-        raise ScenarioError(f"no held-out set {str(robot_or_path)!r}: robots {list(ROBOT_ENV_IDS)} or a YAML "
+        raise ScenarioError(f"no held-out set {str(robot_or_path)!r}: shipped sets {heldout_names()} or a YAML "
                             "file path")
     ydoc = val.read_yaml_file(path, what="held-out set", error=ScenarioError)
     doc = val.check_keys(str(path), ydoc.data, required=HELDOUT_REQUIRED, optional=HELDOUT_OPTIONAL,
@@ -400,7 +425,11 @@ def load_heldout(robot_or_path: str | Path, *, check_env: bool = True) -> Heldou
         for k, v in s.items():
             if k == "name":
                 continue
-            checked[k] = check_value(k, v, where=f"{ydoc.at('scenarios', i, k)}: scenario {sname!r}")
+            where_k = f"{ydoc.at('scenarios', i, k)}: scenario {sname!r}"
+            if isinstance(k, str) and k in FEATURE_KEYS:
+                checked[k] = families.check_feature(k, v, where=where_k, error=ScenarioError)
+            else:
+                checked[k] = check_value(k, v, where=where_k)
         check_scenario(checked, where=f"{at}: scenario {sname!r}")
         out.append({"name": sname, **checked})
         lines[sname] = at
@@ -426,3 +455,11 @@ def _check_heldout_env(hs: HeldoutSet, ydoc: val.YamlDoc) -> None:
         hs.check_against(env)
     finally:
         env.close()
+
+
+def robot_of_env(env_id: str) -> str:
+    """The robot name of a Gymnasium id (``"TargetTrack-PUMA-v0"`` -> ``"puma"``)."""
+    for name, eid in ROBOT_ENV_IDS.items():
+        if eid == env_id:
+            return name
+    raise ScenarioError(f"env_id={env_id!r} is not allowed; choose one of {sorted(ROBOT_ENV_IDS.values())}")

@@ -23,12 +23,14 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from tt_envs import scenarios
+from tt_envs import families, scenarios
 from tt_envs.control.laws import _Law
+from tt_envs.envs import adapt
 from tt_envs.envs.options import ACTION_MODES, SharedOptions, argument_rows, positive
 from tt_envs.envs.records import Batch, StepRecord, record, take_batch_slot
 from tt_envs.metrics import error_summary, masked_norms
 from tt_envs.tasks.disturbances import SinusoidalForce
+from tt_envs.tasks.kernels import contact_force, terrain_at, terrain_contact
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
 from tt_envs.tasks.trajectories import AxisTrajectory
 from tt_envs.validation import is_real
@@ -146,6 +148,8 @@ class TargetTrackEnv(gym.Env):
         self.divergence_penalty = opts.divergence_penalty
         self.max_joint_speed = opts.max_joint_speed
         self.action_mode = opts.action_mode
+        self.adaptation_obs, self.obs_history = opts.adaptation_obs, opts.obs_history
+        self.gain_rate_limit = opts.gain_rate_limit
         self.force_limit = FORCE_LIMIT_FACTOR * f0 if opts.force_limit is None else opts.force_limit
         if self.force_limit <= f0:
             raise ValueError(f"force_limit={opts.force_limit!r} N must exceed the desired force {f0} N")
@@ -165,8 +169,13 @@ class TargetTrackEnv(gym.Env):
                 scenarios.check_value(name, value, limits, where=self.scenario_keywords.get(name, name))
             except scenarios.ScenarioError as exc:
                 raise ValueError(str(exc)) from None
+        #: The scenario family ``randomize`` selects (``tt_envs.families``; None: no family features).
+        self.family = families.family_of(opts.randomize)
+        if self.family is not None:
+            families.check_family_robot(self.family, self.robot_name)
         try:
-            self.randomization = scenarios.resolve_ranges(opts.randomize, self.nominal_scenario, offset_range,
+            self.randomization = scenarios.resolve_ranges(True if self.family else opts.randomize,
+                                                          self.nominal_scenario, offset_range,
                                                           scenarios.ScenarioLimits.of_env(self))
         except scenarios.ScenarioError as exc:
             raise ValueError(str(exc)) from None
@@ -231,6 +240,19 @@ class TargetTrackEnv(gym.Env):
         self._out.k[0] = self.n_physics  # step() refuses to run until reset()
         self._out.ended[0] = True
         self._command = z("task.command", 3)   # desired force, trajectory amplitude, period (observation)
+        # Scenario families (tt_envs/families.py): a terrain table over the path coordinate and series over
+        # the physics steps, filled at reset; flags say whether either is in use this episode.
+        self._terrain = z("task.terrain", (families.TERRAIN_POINTS, len(families.TERRAIN_COLUMNS)))
+        self._terrain_geom = z("task.terrain_geom", 8)
+        self._series = z("task.series", (N, 2))
+        self._family_on = z("task.family_on", 2, np.bool_)
+        self._contact_now = z("task.contact_now", 4)
+        self._dist_dir = np.array(self.disturbance.params[2:5], dtype=float)
+        self._surface_normal0 = np.array(surface.normal, dtype=float)
+        # The adapt observation block (envs/adapt.py).
+        self._adapt_state = z("adapt.state", adapt.STATE_SIZE)
+        self._adapt_hist = z("adapt.hist", (self.obs_history, adapt.SIZE))
+        self._adapt_coef = adapt.coefficients(self.dt_physics, float(self.contact.params[0]))
 
         # The compiled step (envs/compiled.py), when the robot provides njit hooks
         # (sense, pose_error, task_wrench) and its record (_robot_record); otherwise the Python loop runs.
@@ -256,6 +278,13 @@ class TargetTrackEnv(gym.Env):
     @property
     def _force_exceeded(self) -> bool:
         return bool(self._out.force_exceeded[0])
+
+    @property
+    def robot_name(self) -> str:
+        """The robot's name in the registry (``"planar"``, ``"puma"``, ``"stewart"``)."""
+        from tt_envs.registry import robot_of_class
+
+        return robot_of_class(type(self))
 
     @property
     def dt(self) -> float:
@@ -352,19 +381,25 @@ class TargetTrackEnv(gym.Env):
             ("task", 3, "the commanded task: desired force (N), trajectory amplitude (m), period (s)"),
             ("action", len(self._last_action), "gains mode: log10(K / K0) of each action gain (= action * "
              "gain_decades); residual and torque modes: the last action"),
-        ]
+        ] + ([("adapt", adapt.SIZE, "filtered force error (N) and rate (N/s), tracking error, log10 stiffness "
+                                    "estimate / nominal, contact fraction (envs/adapt.py)")]
+             if self.adaptation_obs else []) + \
+            ([("adapt_history", adapt.SIZE * self.obs_history, "the adapt block at the ends of the last "
+                                                                 "obs_history agent steps, newest first")]
+             if self.obs_history else [])
 
     def _fill_observation(self) -> np.ndarray:
         k = max(self._k - 1, 0)
         log, d = self._log, self.data
         t = d.time
         ph = self.trajectory.phase_angle(t)
-        sc = self.scenario
         f_des = self.desired_force * self.force_mask + self.delta * self._F_meas
         parts = (self._X_e, self._V_e, self._F_e_meas, log["x"][k], log["x_des"][k], self._F_meas, f_des,
                  d.qpos, d.qvel, (math.sin(ph), math.cos(ph), t / self.episode_length),
-                 (sc["desired_force"], sc["trajectory_amplitude"], sc["trajectory_period"]),
+                 self._command,
                  self._gain_log10 if self.action_mode == "gains" else self._last_action)
+        if self.adaptation_obs:
+            parts += (self._adapt_state[:adapt.SIZE], self._adapt_hist.ravel())
         i = 0
         for p in parts:
             m = len(p)
@@ -390,10 +425,16 @@ class TargetTrackEnv(gym.Env):
         ``F_e`` and what the sensor reports (``F_meas``, ``F_e_meas``, with noise sample ``k``).
         Returns the normal force; the penetration depth is left in ``_depth``."""
         depth, rate = self.surface.query(self._tool_pos, self._tool_vel, self._normal)
+        if self._family_on[0]:
+            depth, rate = terrain_contact(self._terrain_geom, self._terrain, self._tool_pos, self._tool_vel, depth,
+                                          self._normal, self.contact.params, self._contact_now)
         n = self._normal
         np.multiply(n, n @ self._tool_vel, out=self._v_t)
         np.subtract(self._tool_vel, self._v_t, out=self._v_t)
-        fn = self.contact.force(depth, rate, n, self._v_t, self._f_world)
+        if self._family_on[0]:
+            fn = contact_force(self._contact_now, depth, rate, n, self._v_t, self._f_world)
+        else:
+            fn = self.contact.force(depth, rate, n, self._v_t, self._f_world)
         self._depth = depth
         self._task_wrench(self._f_world, self._F)
         np.subtract(self.desired_force, self._F, out=self._F_e)
@@ -404,11 +445,22 @@ class TargetTrackEnv(gym.Env):
             self._F_e_meas[i] = (self.desired_force[i] - self._F_meas[i]) * self.force_mask[i]
         return fn
 
+    def _apply_series(self, k: int) -> None:
+        """The desired force of physics step ``k`` from the scenario's force steps (families)."""
+        if self._family_on[1]:
+            fd = self._series[min(k, self.n_physics - 1), 1]
+            np.multiply(self.force_direction, fd, out=self.desired_force)
+            self._command[0] = fd
+
     def _physics_step(self) -> None:
         m, d, k, log = self.model, self.data, self._k, self._log
         mujoco.mj_step1(m, d)  # positions and velocities of this instant; forces still to be set
+        self._apply_series(k)
         self._refresh_task_state()
         fn = self._sense_contact(k)
+        if self.adaptation_obs:
+            adapt.adapt_update(self._adapt_state, self._adapt_coef, self.force_direction, self.desired_force,
+                               self._F_meas, self._X_e, self._tool_pos, self._surface_normal0)
         if self._law_on:
             self.law.compute_into(self._tau, self._J, self._X_e, self._V_e, self._F_e_meas, self.desired_force,
                                   self._g, self.dt_physics)
@@ -422,6 +474,10 @@ class TargetTrackEnv(gym.Env):
             mujoco.mj_applyFT(m, d, self._f_on_tool, self._zero3, self._tool_pos, self.tool_body, d.qfrc_applied)
         if self.disturbance is not None:
             self.disturbance(d.time, self._f_dist)
+            if self._family_on[1]:
+                burst = self._series[k, 0]
+                for i in range(3):
+                    self._f_dist[i] += burst * self._dist_dir[i]
             mujoco.mj_applyFT(m, d, self._f_dist, self._zero3, d.xipos[self.disturbance_body],
                               self.disturbance_body, d.qfrc_applied)
 
@@ -468,12 +524,15 @@ class TargetTrackEnv(gym.Env):
         task = record("TaskState", traj_kind=int(traj.kernel_kind), traj_params=traj.params, traj_base=traj.base,
                       traj_axis=int(traj.axis), delta=self.delta, force_mask=self.force_mask, F_d=self.desired_force,
                       surf_kind=int(s_kind), surf_params=s_params, contact_params=self.contact.params,
-                      dist_params=dist.params, command=self._command)
+                      dist_params=dist.params, command=self._command, terrain=self._terrain,
+                      terrain_geom=self._terrain_geom, series=self._series, family_on=self._family_on,
+                      contact_now=self._contact_now, force_dir=self.force_direction, dist_dir=self._dist_dir)
         act = record("ActionState", mode=mode, law_on=bool(self._law_on), a=self._last_action,
                      log10=self._gain_log10,
                      gain_index=np.array([law.gain_names.index(g) for g in self.action_gains], dtype=np.int64),
                      nominal=np.array([self.nominal_gains[g] for g in law.gain_names]),
                      decades=float(self.gain_decades),
+                     rate_step=-1.0 if self.gain_rate_limit is None else float(self.gain_rate_limit * self.agent_dt),
                      scale=(np.zeros(self.n_u) if gains_mode else
                             self.residual_scale if self.action_mode == "residual" else self.torque_limit),
                      tau_offset=self._tau_offset)
@@ -490,7 +549,10 @@ class TargetTrackEnv(gym.Env):
                      max_joint_speed=self.max_joint_speed)
         self._rec = StepRecord(mj, self._robot_record(), task, law.state, act,
                                record("SensorState", noise=self._noise, bias=self._bias), st,
-                               record("EpisodeLog", **self._log), cfg, self._out)
+                               record("EpisodeLog", **self._log), cfg, self._out,
+                               record("AdaptState", on=bool(self.adaptation_obs), size=adapt.SIZE,
+                                      state=self._adapt_state, hist=self._adapt_hist, coef=self._adapt_coef,
+                                      normal0=self._surface_normal0))
         self._action_shape = self.action_space.shape
         self._gain_names, self._gain_vector = law.gain_names, law.gain_vector
         self._agent_step = self._compiled_entry(self._step_fns.agent_step, self._rec)
@@ -557,9 +619,50 @@ class TargetTrackEnv(gym.Env):
         sp[6] = float(n @ sp[0:3])
         self.surface.point, self.surface.offset = sp[0:3].copy(), float(sp[6])
         self._command[:] = (sc["desired_force"], sc["trajectory_amplitude"], sc["trajectory_period"])
+        # Family features: the terrain over the path coordinate (0 where the task starts, along the
+        # trajectory's axis) and the series over physics steps.
+        s0, ds = families.terrain_grid(self.stroke_length(sc["trajectory_amplitude"]))
+        g = self._terrain_geom
+        axis = int(self.trajectory.axis)
+        g[:] = 0.0
+        g[axis] = self.trajectory.base[axis]
+        g[3 + axis] = 1.0
+        g[6], g[7] = s0, ds
+        self._family_on[0] = families.terrain_table(sc, s0, ds, self._terrain)
+        self._family_on[1] = families.time_series(sc, self.dt_physics, self._series)
         self.scenario = dict(sc)
         if hasattr(self, "_path_cache"):
             del self._path_cache
+
+    def stroke_length(self, amplitude: float) -> float:
+        """Path length (m) the trajectory covers: ``2 A`` for the sinusoids, the travel of the stroke."""
+        return float(amplitude) if self.trajectory.kernel_kind != 0 else 2.0 * float(amplitude)
+
+    def family_context(self, sc: Mapping[str, float]) -> families.FamilyContext:
+        return families.FamilyContext(
+            robot=self.robot_name, stroke=self.stroke_length(sc["trajectory_amplitude"]),
+            episode_length=self.episode_length, desired_force=float(sc["desired_force"]),
+            stiffness=float(self.nominal_scenario["stiffness"]), force_limit=self.force_limit,
+            max_desired_force=self.max_desired_force)
+
+    def feature_limits(self) -> families.FeatureLimits:
+        return families.FeatureLimits(force_limit=self.force_limit, max_desired_force=self.max_desired_force,
+                                      episode_length=self.episode_length)
+
+    def privileged_state(self) -> dict[str, float]:
+        """The scenario's state at the tool now, for privileged oracles (never an agent's input):
+        ``stiffness`` (N/m) and ``friction`` under the tool, ``surface_height`` (m, < 0 in a groove),
+        ``burst_force`` (N), ``desired_force`` (N), ``path`` (m along the trajectory from its start),
+        ``phase`` (t / episode_length) and ``in_contact`` (0/1) of the last physics step."""
+        k = max(self._k - 1, 0)
+        s, stiff, mu, h, _ = terrain_at(self._terrain_geom, self._terrain, self._tool_pos)
+        if not self._family_on[0]:
+            stiff, mu, h = float(self.contact.params[0]), float(self.contact.params[2]), 0.0
+        return {"stiffness": float(stiff), "friction": float(mu), "surface_height": float(h),
+                "burst_force": float(self._series[k, 0]) if self._family_on[1] else 0.0,
+                "desired_force": float(np.linalg.norm(self.desired_force)), "path": float(s),
+                "phase": float(self.data.time / self.episode_length),
+                "in_contact": float(self._log["normal_force"][k] > 0.0)}
 
     def _new_scenario(self, options: Mapping[str, Any] | None) -> dict[str, float]:
         if options is not None and not isinstance(options, Mapping):
@@ -575,13 +678,25 @@ class TargetTrackEnv(gym.Env):
             raise ValueError(str(exc)) from None
         sc = scenarios.draw(self.np_random, self.randomization, self.nominal_scenario)
         sc.update(pinned)
+        if self.family is not None:
+            # The family's features are drawn after the stationary parameters (whose draws therefore
+            # match the stationary family's for the same seed), around the pinned values.
+            drawn = families.FAMILIES[self.family].draw(self.np_random, self.family_context(sc))
+            sc.update({k: v for k, v in drawn.items() if k not in pinned})
         return sc
 
     # ------------------------------------------------------------- gym API
     def _apply_action(self, action: np.ndarray) -> None:
         self._last_action[:] = action
         if self.action_mode == "gains":
-            np.multiply(action, self.gain_decades, out=self._gain_log10)
+            if self.gain_rate_limit is None:
+                np.multiply(action, self.gain_decades, out=self._gain_log10)
+            else:
+                step = self.gain_rate_limit * self.agent_dt
+                for i in range(self._gain_log10.size):
+                    target = action[i] * self.gain_decades
+                    now = self._gain_log10[i]
+                    self._gain_log10[i] = min(max(target, now - step), now + step)
             self.law.set_gains({name: self.nominal_gains[name] * 10.0 ** self._gain_log10[i]
                                 for i, name in enumerate(self.action_gains)})
         elif self.action_mode == "residual":
@@ -602,6 +717,7 @@ class TargetTrackEnv(gym.Env):
         if self._k >= self.n_physics:
             raise RuntimeError("scripted_torque() needs a running episode: call reset() first")
         mujoco.mj_forward(self.model, self.data)
+        self._apply_series(self._k)
         self._refresh_task_state()
         self._sense_contact(self._k)
         self.law.compute_into(self._tau_script, self._J, self._X_e, self._V_e, self._F_e_meas, self.desired_force,
@@ -658,6 +774,8 @@ class TargetTrackEnv(gym.Env):
         o.diverged[0] = o.force_exceeded[0] = False
         o.total_position[0] = o.total_force[0] = o.total_penalty[0] = 0.0
         self._refresh_task_state()
+        adapt.adapt_reset(self._adapt_state, self._adapt_hist, self._adapt_coef, self._tool_pos,
+                          self._surface_normal0)
         self._F[:] = 0.0
         np.subtract(self.desired_force, self._F, out=self._F_e)
         self._F_e *= self.force_mask
@@ -750,6 +868,8 @@ class TargetTrackEnv(gym.Env):
         with np.errstate(all="ignore"):
             while self._k < k1:
                 self._physics_step()
+        if self.adaptation_obs:
+            adapt.adapt_push(self._adapt_state, self._adapt_hist)
         diverged = self._check_diverged()
         fn_max = float(self._log["normal_force"][k0:k1].max(initial=0.0))
         penalty = 0.0

@@ -30,7 +30,15 @@ from typing import NamedTuple
 import mujoco
 from numba import njit
 
-from tt_envs.tasks.kernels import axis_trajectory, contact_force, phase_angle, sinusoidal_force, surface_query
+from tt_envs.envs.adapt import adapt_push, adapt_update
+from tt_envs.tasks.kernels import (
+    axis_trajectory,
+    contact_force,
+    phase_angle,
+    sinusoidal_force,
+    surface_query,
+    terrain_contact,
+)
 
 #: ``act.mode`` of each ``action_mode`` keyword value.
 ACTION_MODE_IDS = {"gains": 0, "residual": 1, "torque": 2}
@@ -80,7 +88,7 @@ _CACHE: dict[tuple[Callable, ...], CompiledStep] = {}
 # only the entry points read them from the StepRecord, once per call: every read of a struct field
 # takes (and later drops) a reference to each array in it.
 @njit(inline="always")
-def _observe(mj, st, task, act, out, log, cfg) -> None:
+def _observe(mj, st, task, act, out, log, cfg, ad) -> None:
     obs = out.obs
     n = task.delta.size
     k = max(out.k[0] - 1, 0)
@@ -111,6 +119,16 @@ def _observe(mj, st, task, act, out, log, cfg) -> None:
     src = act.log10 if act.mode == 0 else act.a
     for j in range(src.size):
         obs[i + j] = src[j]
+    i += src.size
+    if ad.on:
+        for j in range(ad.size):
+            obs[i + j] = ad.state[j]
+        i += ad.size
+        hist = ad.hist
+        for r in range(hist.shape[0]):
+            for j in range(hist.shape[1]):
+                obs[i] = hist[r, j]
+                i += 1
     for j in range(obs.size):
         v = obs[j]
         if not math.isfinite(v):
@@ -121,17 +139,22 @@ def _observe(mj, st, task, act, out, log, cfg) -> None:
 def observe(rec) -> None:
     """The observation vector (layout: ``TargetTrackEnv._observation_layout``) into ``rec.out.obs``,
     float32; non-finite entries (a diverged state) become 0 or +-1e6."""
-    _observe(rec.mj, rec.state, rec.task, rec.act, rec.out, rec.log, rec.cfg)
+    _observe(rec.mj, rec.state, rec.task, rec.act, rec.out, rec.log, rec.cfg, rec.adapt)
 
 
 @njit(inline="always")
 def apply_action(act, law) -> None:
-    """What ``act.a`` (already checked and clipped) drives: gains ``K0 10^(a decades)``, a residual
-    torque ``a scale`` on top of the law, or the motor torque ``a scale`` alone."""
+    """What ``act.a`` (already checked and clipped) drives: gains ``K0 10^(a decades)`` (moving at most
+    ``rate_step`` decades per agent step when that is >= 0), a residual torque ``a scale`` on top of the
+    law, or the motor torque ``a scale`` alone."""
     a = act.a
     if act.mode == 0:
         for i in range(a.size):
-            act.log10[i] = a[i] * act.decades
+            if act.rate_step < 0.0:
+                act.log10[i] = a[i] * act.decades
+            else:
+                now = act.log10[i]
+                act.log10[i] = min(max(a[i] * act.decades, now - act.rate_step), now + act.rate_step)
             j = act.gain_index[i]
             law.gains[j] = act.nominal[j] * 10.0 ** act.log10[i]
     else:
@@ -219,7 +242,7 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
         return _CACHE[key]
 
     @njit(inline="always")
-    def physics(mj, rob, task, law, act, sens, st, log, cfg, out, k0: int, k1: int) -> None:
+    def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: int) -> None:
         # Every array the loop touches is bound once here: reading a record's field inside the loop
         # would take (and drop) a reference to it on every physics step.
         m, d = mj.m, mj.d
@@ -239,13 +262,22 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
         log_t, log_x, log_xd, log_f, log_fd = log.t, log.x, log.x_des, log.f, log.f_des
         log_Xe, log_Fe, log_tau, log_fn, log_depth = log.X_e, log.F_e, log.tau, log.normal_force, log.depth
         out_k, out_t = out.k, out.t
+        terrain, terrain_geom, series, contact_now = task.terrain, task.terrain_geom, task.series, task.contact_now
+        force_dir, dist_dir, command = task.force_dir, task.dist_dir, task.command
+        terrain_on, series_on = task.family_on[0], task.family_on[1]
+        ad_on, ad_state, ad_coef, normal0 = ad.on, ad.state, ad.coef, ad.normal0
         n = delta.size
         nu = tau.size
         t = out_t[0]
         # A zero-amplitude disturbance adds exactly zero force: skip its mj_applyFT (the result is the same).
-        dist_on = dist_params[0] != 0.0
+        dist_on = dist_params[0] != 0.0 or series_on
         for k in range(k0, k1):
             mj_step1(m, d)
+            if series_on:
+                fdk = series[k, 1]
+                for i in range(n):
+                    F_d[i] = force_dir[i] * fdk
+                command[0] = fdk
             sense(rob, mj, st, k)
             axis_trajectory(traj_kind, traj_params, traj_base, traj_axis, t, x_d, v_d)
             pose_error(rob, x_d, x, X_e)
@@ -253,16 +285,21 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
                 X_e[i] *= delta[i]
                 V_e[i] = (v_d[i] - v[i]) * delta[i]
             depth, rate = surface_query(surf_kind, surf_params, tool_pos, tool_vel, nrm)
+            if terrain_on:
+                depth, rate = terrain_contact(terrain_geom, terrain, tool_pos, tool_vel, depth, nrm, contact_params,
+                                              contact_now)
             vn = nrm[0] * tool_vel[0] + nrm[1] * tool_vel[1] + nrm[2] * tool_vel[2]
             for i in range(3):
                 v_t[i] = tool_vel[i] - nrm[i] * vn
-            fn = contact_force(contact_params, depth, rate, nrm, v_t, f_world)
+            fn = contact_force(contact_now if terrain_on else contact_params, depth, rate, nrm, v_t, f_world)
             task_wrench(rob, f_world, F)
             for i in range(n):
                 F_e[i] = (F_d[i] - F[i]) * force_mask[i]
                 # The force sensor's reading, which the law sees (rewards and logs use the true F).
                 F_meas[i] = F[i] + (bias[i] + noise[k, i]) * force_mask[i]
                 F_e_meas[i] = (F_d[i] - F_meas[i]) * force_mask[i]
+            if ad_on:
+                adapt_update(ad_state, ad_coef, force_dir, F_d, F_meas, X_e, tool_pos, normal0)
             if law_on:
                 law_kernel(law, J, X_e, V_e, F_e_meas, F_d, g, dt, delta, tau)
             else:
@@ -280,6 +317,10 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
                            qfrc.ctypes.data)
             if dist_on:
                 sinusoidal_force(dist_params, t, f_dist)
+                if series_on:
+                    burst = series[k, 0]
+                    for i in range(3):
+                        f_dist[i] += burst * dist_dir[i]
                 mj_applyFT(m, d, f_dist.ctypes.data, zero3.ctypes.data, xipos[dist_body].ctypes.data, dist_body,
                            qfrc.ctypes.data)
             log_t[k] = t
@@ -307,17 +348,20 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
         for i in range(action.size):
             if not math.isfinite(action[i]):
                 return False
-        mj, rob, task, law, act, sens, st, log, cfg, out = (rec.mj, rec.robot, rec.task, rec.law, rec.act,
-                                                              rec.sensor, rec.state, rec.log, rec.cfg, rec.out)
+        mj, rob, task, law, act, sens, st, log, cfg, out, ad = (rec.mj, rec.robot, rec.task, rec.law, rec.act,
+                                                                  rec.sensor, rec.state, rec.log, rec.cfg, rec.out,
+                                                                  rec.adapt)
         a = act.a
         for i in range(action.size):
             a[i] = min(max(action[i], -1.0), 1.0)
         apply_action(act, law)
         k0 = out.k[0]
         k1 = min(k0 + cfg.frame_skip, cfg.n_physics)
-        physics(mj, rob, task, law, act, sens, st, log, cfg, out, k0, k1)
+        physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0, k1)
+        if ad.on:
+            adapt_push(ad.state, ad.hist)
         finish_step(mj, cfg, out, log, task, k0, k1)
-        _observe(mj, st, task, act, out, log, cfg)
+        _observe(mj, st, task, act, out, log, cfg, ad)
         return True
 
     step = _CACHE[key] = CompiledStep(agent_step=agent_step, observe=observe)

@@ -24,6 +24,8 @@ INNER_LOOPS = ("compiled", "python")
 MIN_PHYSICS_DT = 1e-5
 MAX_PHYSICS_STEPS = 1_000_000
 RENDER_MODES = ("human", "rgb_array")
+#: Longest ``obs_history`` (agent steps): a longer memory is a recurrent policy's job.
+MAX_OBS_HISTORY = 50
 
 
 def _opt(default: Any, doc: str, shown: str | None = None) -> Any:
@@ -46,8 +48,9 @@ class SharedOptions:
     gain_decades: float = _opt(1.0, "decades of gain per unit action")
     residual_scale: float | None = _opt(None, "N m (N) per unit residual action; ``None``: 0.1 x each motor's "
                                               "torque limit")
-    randomize: bool | dict[str, Any] = _opt(False, "``True`` (default ranges) or a dict of ranges (see "
-                                                   "Randomisation)")
+    randomize: bool | str | dict[str, Any] = _opt(False, "``True`` (default ranges), a scenario family "
+                                                         '(``"stiffness_patches"``, ...; ``tt_envs.families``) or a '
+                                                         "dict of ranges (see Randomisation)")
     position_weight: float = _opt(1.0, "reward weight of the position error")
     force_weight: float = _opt(1.0, "reward weight of the force error")
     position_scale: float = _opt(0.01, "m (and rad) that count as one unit of position error")
@@ -58,6 +61,12 @@ class SharedOptions:
     safety_penalty: float = _opt(100.0, "subtracted from the reward of the step that exceeded ``force_limit``")
     max_joint_speed: float = _opt(100.0, "rad/s (m/s) above which the simulation counts as diverged")
     render_mode: str | None = _opt(None, '``"human"`` or ``"rgb_array"``')
+    adaptation_obs: bool = _opt(False, "add the ``adapt`` block (filtered force error and rate, tracking error, "
+                                       "online stiffness estimate, contact) to the observation")
+    obs_history: int = _opt(0, "agent steps of ``adapt`` history appended (``adapt_history`` block; needs "
+                               "``adaptation_obs``)")
+    gain_rate_limit: float | None = _opt(None, "decades per second a gain may move (gains mode); ``None``: the "
+                                               "action sets the gains at once")
     inner_loop: str = _opt("compiled", '``"compiled"`` (numba, envs/compiled.py) or ``"python"`` (the '
                                        'reference loop)')
 
@@ -81,8 +90,23 @@ class SharedOptions:
             _choice("render_mode", self.render_mode, RENDER_MODES)
         if self.gains is not None and not isinstance(self.gains, Mapping):
             raise ValueError(f"gains={self.gains!r} must be a dict of gain name -> value")
-        if not isinstance(self.randomize, (bool, Mapping)):
-            raise ValueError(f"randomize={self.randomize!r} must be False, True or a dict name -> [lo, hi]")
+        if not isinstance(self.randomize, (bool, str, Mapping)):
+            raise ValueError(f"randomize={self.randomize!r} must be False, True, a family name or a dict name -> "
+                             "[lo, hi]")
+        if isinstance(self.randomize, str):
+            from tt_envs.families import family_of
+
+            family_of(self.randomize)  # names the families on a bad one
+        if not isinstance(self.adaptation_obs, bool):
+            raise ValueError(f"adaptation_obs={self.adaptation_obs!r} must be True or False")
+        if isinstance(self.obs_history, bool) or not isinstance(self.obs_history, int) or not \
+                0 <= self.obs_history <= MAX_OBS_HISTORY:
+            raise ValueError(f"obs_history={self.obs_history!r} must be an integer in 0..{MAX_OBS_HISTORY} (agent "
+                             "steps of the adapt block)")
+        if self.obs_history > 0 and not self.adaptation_obs:
+            raise ValueError(f"obs_history={self.obs_history!r} needs adaptation_obs=True (it stacks that block)")
+        if self.gain_rate_limit is not None:
+            positive("gain_rate_limit", self.gain_rate_limit)
         for name in ("desired_force", "episode_length", "physics_dt", "agent_dt", "gain_decades",
                      "position_scale", "max_joint_speed"):
             positive(name, getattr(self, name))

@@ -131,10 +131,11 @@ class StepRecord(structref.StructRefProxy):
     module), ``task`` (trajectory, surface, contact, disturbance, selection), ``law`` (the control
     law's gains and state, :meth:`tt_envs.control.laws._Law.record`), ``act`` (what the action
     drives), ``sensor`` (force-sensor noise and bias), ``state`` (the task-space state of this physics
-    step), ``log`` (per-physics-step episode log), ``cfg`` (episode constants, rewards, limits) and
-    ``out`` (what one agent step returns: observation, reward terms, flags, counters).
+    step), ``log`` (per-physics-step episode log), ``cfg`` (episode constants, rewards, limits),
+    ``out`` (what one agent step returns: observation, reward terms, flags, counters) and ``adapt``
+    (the adapt observation block's filters, ``envs/adapt.py``).
     """
 
 
-STEP_FIELDS = ("mj", "robot", "task", "law", "act", "sensor", "state", "log", "cfg", "out")
+STEP_FIELDS = ("mj", "robot", "task", "law", "act", "sensor", "state", "log", "cfg", "out", "adapt")
 structref.define_proxy(StepRecord, StepRecordType, list(STEP_FIELDS))

@@ -132,3 +132,44 @@ def sinusoidal_force(params: np.ndarray, t: float, out: np.ndarray) -> None:
     out[0] = a * params[2]
     out[1] = a * params[3]
     out[2] = a * params[4]
+
+
+# Terrain (scenario families, tt_envs/families.py): a table over the path coordinate s of stiffness,
+# friction, surface height and its slope. geom: origin(3), unit path direction(3), s0, ds.
+@njit(cache=True)
+def terrain_at(geom: np.ndarray, table: np.ndarray, p: np.ndarray) -> tuple[float, float, float, float, float]:
+    """(s, stiffness, friction, height, slope) under the tool point ``p`` (linear interpolation,
+    held constant beyond the table)."""
+    s = (p[0] - geom[0]) * geom[3] + (p[1] - geom[1]) * geom[4] + (p[2] - geom[2]) * geom[5]
+    n = table.shape[0]
+    u = (s - geom[6]) / geom[7]
+    if u <= 0.0:
+        return s, table[0, 0], table[0, 1], table[0, 2], table[0, 3]
+    if u >= n - 1:
+        return s, table[n - 1, 0], table[n - 1, 1], table[n - 1, 2], table[n - 1, 3]
+    i = int(u)
+    f = u - i
+    g = 1.0 - f
+    return (s, g * table[i, 0] + f * table[i + 1, 0], g * table[i, 1] + f * table[i + 1, 1],
+            g * table[i, 2] + f * table[i + 1, 2], g * table[i, 3] + f * table[i + 1, 3])
+
+
+@njit(cache=True)
+def terrain_contact(geom: np.ndarray, table: np.ndarray, p: np.ndarray, v: np.ndarray, depth: float,
+                    normal: np.ndarray, base_params: np.ndarray, params_out: np.ndarray) -> tuple[float, float]:
+    """The terrain under the tool applied to a surface query's ``depth`` and ``normal`` (in place):
+    the surface lowered by the height (a groove), the normal tilted by its slope along the path (as on
+    the ramp), and the local stiffness and friction written into ``params_out`` (the contact law's
+    params, damping and v_eps from ``base_params``). Returns (depth, rate)."""
+    _, k, mu, h, dh = terrain_at(geom, table, p)
+    params_out[0] = k
+    params_out[1] = base_params[1]
+    params_out[2] = mu
+    params_out[3] = base_params[3]
+    if h != 0.0 or dh != 0.0:
+        scale = 1.0 / math.sqrt(1.0 + dh * dh)
+        for i in range(3):
+            normal[i] = (normal[i] + dh * geom[3 + i]) * scale
+        depth = (depth + h) * scale
+    rate = normal[0] * v[0] + normal[1] * v[1] + normal[2] * v[2]
+    return depth, rate
