@@ -42,6 +42,9 @@ eval: $(STAMP)
 		--out results/heldout-puma-residual
 	$(VENV)/bin/tt-eval --suite heldout-planar --policy models/planar_gains --gains models/tuned/planar.yaml
 	$(VENV)/bin/tt-eval --suite heldout-stewart --policy models/stewart_gains --gains models/tuned/stewart.yaml
+	@# The headroom map's table and figure from its committed JSON (no simulation; tt-headroom run makes the JSON).
+	if [ -f results/headroom/headroom.json ]; then $(VENV)/bin/tt-headroom report --out results/headroom; \
+	else echo "make: no results/headroom/headroom.json yet (tt-headroom run writes it)"; fi
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
