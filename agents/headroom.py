@@ -560,9 +560,11 @@ def _progress(total: int, desc: str, quiet: bool):
 
 
 def search_constant(cell: Cell, settings: HeadroomSettings, law: str, decades: float, runner: Runner, *,
-                    quiet: bool = True, attempt: int = 0) -> tuple[SearchState, list[str], dict[str, float]]:
-    """One attempt: coarse Latin hypercube (+ nominal) then CMA-ES restarts. Returns the state, gain names
-    and nominal gains."""
+                    quiet: bool = True, attempt: int = 0, carry: Sequence[np.ndarray] = ()
+                    ) -> tuple[SearchState, list[str], dict[str, float]]:
+    """One attempt: coarse Latin hypercube (+ the nominal point and ``carry``: a narrower attempt's best,
+    so that a widened search, on the same scenarios, can only improve on it) then CMA-ES restarts.
+    Returns the state, gain names and nominal gains."""
     from agents.envs import env_properties
 
     kw = train_kwargs(cell, settings, law, decades)
@@ -590,7 +592,8 @@ def search_constant(cell: Cell, settings: HeadroomSettings, law: str, decades: f
     try:
         coarse = Curve("coarse")
         state.curves.append(coarse)
-        points = [np.zeros(dim)] + list(latin_hypercube(n_coarse - 1, dim, -decades, decades, rng))
+        fixed = [np.zeros(dim), *(np.asarray(c, dtype=float) for c in carry)][:n_coarse]
+        points = fixed + list(latin_hypercube(n_coarse - len(fixed), dim, -decades, decades, rng))
         _evaluate(state, objective, points, coarse, bar)
         starts = distinct_starts(state, settings.restarts, settings.min_distance)
         k = 0
@@ -634,7 +637,9 @@ def best_constant_for_law(cell: Cell, settings: HeadroomSettings, law: str, runn
     decades = settings.gain_decades
     attempts: list[dict[str, Any]] = []
     for attempt in range(settings.max_widen + 1):
-        state, names, nominal = search_constant(cell, settings, law, decades, runner, quiet=quiet, attempt=attempt)
+        carry = [np.array(attempts[-1]["best_log10_multipliers"])] if attempts else []
+        state, names, nominal = search_constant(cell, settings, law, decades, runner, quiet=quiet, attempt=attempt,
+                                                carry=carry)
         summary = search_summary(state, decades, names)
         attempts.append(summary)
         if not summary["edge"] or attempt == settings.max_widen:

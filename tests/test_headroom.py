@@ -218,8 +218,10 @@ def test_distinct_starts_prefer_stable_and_distant_points():
 def test_edge_gain_widens_the_box(monkeypatch):
     calls = []
 
-    def fake_search(cell, settings, law, decades, runner, *, quiet, attempt):
+    def fake_search(cell, settings, law, decades, runner, *, quiet, attempt, carry):
         calls.append(decades)
+        if len(calls) == 2:  # the widened search starts from the narrower one's best
+            assert [list(c) for c in carry] == [[1.95, 0.0]]
         st = hr.SearchState(per_trial=1)
         st.xs.append(np.array([decades - 0.05, 0.0]) if len(calls) == 1 else np.array([2.4, 0.0]))
         st.values.append(1.0)
