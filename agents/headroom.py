@@ -625,6 +625,8 @@ def search_summary(state: SearchState, decades: float, names: Sequence[str]) -> 
         "gain_decades": decades, "episodes": state.episodes, "trials": len(state.values),
         "best_objective": state.best_value, "best_log10_multipliers": [float(v) for v in best],
         "edge": edge_gains(best, names, decades),
+        # Per gain: decades between the best point and the nearer edge of the box (< EDGE_DECADES: on the edge).
+        "edge_distance": {n: float(decades - abs(float(v))) for n, v in zip(names, best, strict=True)},
         "penalised_trials": int(sum(state.penalised)),
         "restart_finals": finals,
         "restart_spread": {"min": min(finals), "max": max(finals), "std": float(np.std(finals))} if finals else None,

@@ -55,6 +55,8 @@ def test_map_files_and_fields(cell_dir, cell):
         d = cell["laws"][law]
         assert len(d["heldout_costs"]) == cell["n_heldout"] == 20
         assert d["episodes"] == 12 and d["attempts"][-1]["curves"][0]["stage"] == "coarse"
+        dist = d["attempts"][-1]["edge_distance"]
+        assert set(dist) == set(d["gains"]) and d["edge"] == [g for g, v in dist.items() if v < hr.EDGE_DECADES]
         curves = d["attempts"][-1]["curves"]
         eps = [e for c in curves for e in c["episodes"]]
         assert eps == sorted(eps) and eps[-1] == 12  # the budget, exactly
