@@ -933,6 +933,8 @@ def plot_map(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
     pos = vals[np.isfinite(vals) & (vals > 0)]
     if pos.size and pos.max() / pos.min() > 30.0:
         ax.set_yscale("log")
+    elif pos.size:
+        ax.set_ylim(0.0, 1.2 * float(pos.max()))  # room for the legend above the bars
     ax.set_xticks(x)
     ax.set_xticklabels([f"{r['robot']}\n{r['family']}" for r in rows], fontsize=8)
     ax.set_ylabel("held-out mean cost, first N scenarios")
