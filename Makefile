@@ -42,9 +42,12 @@ eval: $(STAMP)
 		--out results/heldout-puma-residual
 	$(VENV)/bin/tt-eval --suite heldout-planar --policy models/planar_gains --gains models/tuned/planar.yaml
 	$(VENV)/bin/tt-eval --suite heldout-stewart --policy models/stewart_gains --gains models/tuned/stewart.yaml
-	@# The headroom map's table and figure from its committed JSON (no simulation; tt-headroom run makes the JSON).
-	if [ -f results/headroom/headroom.json ]; then $(VENV)/bin/tt-headroom report --out results/headroom; \
-	else echo "make: no results/headroom/headroom.json yet (tt-headroom run writes it)"; fi
+	@# The scheduling agents (models/ROBOT_FAMILY_schedule/seedS) against their cell's best constant on the
+	@# held-out set (results/headroom/agents/), which also fills the map's agent column; then the map's table
+	@# and figure from its committed JSON (no simulation; tt-headroom run makes the cells).
+	for d in models/*_schedule; do n=$$(basename $$d _schedule); cell=$$(echo $$n | sed 's/_/-/'); \
+		$(PY) scripts/schedule_agents.py --cell $$cell --runs $$d/seed* || exit 1; done
+	$(VENV)/bin/tt-headroom report --out results/headroom
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

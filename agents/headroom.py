@@ -24,7 +24,10 @@ scenario pinned, reset seed ``--eval-seed + index``. A cell computes:
    on; after the planned restarts, any budget left restarts from the best point. If a gain of the
    best point lies within 0.1 decade of the box's edge, the law's search is run again with
    ``D + --widen-step`` (up to ``--max-widen`` times); an edge that remains is flagged. The cell's
-   best_constant is the law with the lower *training* objective (the held-out set picks nothing);
+   best_constant is the law with the lower mean cost on 16 *validation* scenarios of the training
+   distribution (seeds disjoint from training and held-out; the held-out set picks nothing: a search's
+   own objective is optimistic, and on the platform HC's best on 6 training scenarios tripped the force
+   limit on 3 of 20 held-out ones while TT's did not);
    both laws' held-out costs are reported. Convergence: best-so-far objective against episodes, per
    stage and restart, and the spread of the restarts' final values.
 2. **oracle_constant**: for each of the first ``--first`` held-out scenarios, CMA-ES over the same
@@ -167,29 +170,9 @@ FEATURES: dict[str, FeatureSpec] = {f.family: f for f in (
 )}
 
 
-class _FallbackState:
-    """``privileged_state()`` for an env that has none yet (the stationary family only: the tool's path
-    along the trajectory axis from its start, the phase, the scenario's constants). Removed once the
-    env provides it."""
-
-    def __init__(self, env: Any):
-        base = env.unwrapped
-        self.base = base
-        self.axis = base.trajectory.axis
-        self.x0 = float(base._x[self.axis])
-
-    def __call__(self) -> dict[str, float]:
-        b = self.base
-        sc = b.scenario
-        return {"path": float(b._x[self.axis]) - self.x0, "phase": float(b.data.time) / b.episode_length,
-                "stiffness": sc["stiffness"], "friction": sc["friction"], "desired_force": sc["desired_force"],
-                "burst_force": 0.0, "surface_height": 0.0}
-
-
 def state_reader(env: Any) -> Callable[[], Mapping[str, float]]:
-    """After ``reset``: a ``() -> dict`` of the privileged state now."""
-    fn = getattr(env.unwrapped, "privileged_state", None)
-    return fn if callable(fn) else _FallbackState(env)
+    """After ``reset``: a ``() -> dict`` of the privileged state now (``TargetTrackEnv.privileged_state``)."""
+    return env.unwrapped.privileged_state
 
 
 # ------------------------------------------------------------------ episodes (in this process or a pool)
@@ -492,6 +475,30 @@ def training_seeds(cell: Cell, settings: HeadroomSettings) -> list[int]:
     return seeds[:n]
 
 
+#: Validation scenarios per law (training distribution; seeds disjoint from training and held-out).
+VALIDATION_EPISODES = 16
+
+
+def validation_seeds(cell: Cell, settings: HeadroomSettings) -> list[int]:
+    """Seeds of a second stream (``--seed + 7919``) that avoid the training and held-out seeds: the law
+    is chosen on these, so that a gain vector that only the few training scenarios leave stable is not
+    picked (a search's own objective is an optimistic estimate of its point)."""
+    from agents.tune import training_seeds as stream
+
+    bad = cell.forbidden_seeds(settings.eval_seed) | set(training_seeds(cell, settings))
+    n = VALIDATION_EPISODES
+    return [s for s in stream(settings.seed + 7919, n + len(bad)) if s not in bad][:n]
+
+
+def validate_law(cell: Cell, settings: HeadroomSettings, ls: Any, runner: Any) -> None:
+    """The law's best constant on the validation scenarios (its mean cost and penalised episodes)."""
+    kw = train_kwargs(cell, settings, ls.law, ls.gain_decades)
+    key = kwargs_json(kw)
+    res = runner.run([EpisodeTask(cell.env_id, key, "constant", tuple(ls.log10_multipliers), s)
+                      for s in validation_seeds(cell, settings)])
+    ls.validation_costs = [r.cost for r in res]
+
+
 def _base_kwargs(cell: Cell, settings: HeadroomSettings, law: str, decades: float) -> dict[str, Any]:
     kw = dict(cell.heldout.env_kwargs)
     kw.update(settings.env_kwargs)
@@ -540,6 +547,7 @@ class LawSearch:
     attempts: list[dict[str, Any]]
     edge: list[str]  # gains still within EDGE_DECADES of the box's edge
     heldout_costs: list[float] = field(default_factory=list)
+    validation_costs: list[float] = field(default_factory=list)
     heldout_penalised: int = 0
 
     @property
@@ -794,9 +802,11 @@ def run_cell(cell: Cell, settings: HeadroomSettings, runner: Runner, *, quiet: b
     laws: dict[str, LawSearch] = {}
     for law in settings.laws:
         laws[law] = best_constant_for_law(cell, settings, law, runner, quiet=quiet)
+        validate_law(cell, settings, laws[law], runner)
         evaluate_heldout(cell, settings, laws[law], runner)
     t_const = time.perf_counter() - t0
-    best = min(laws.values(), key=lambda s: s.objective)  # chosen on training scenarios, never the held-out set
+    # The law: the lower mean cost on validation scenarios of the training distribution, never the held-out set.
+    best = min(laws.values(), key=lambda s: float(np.mean(s.validation_costs)))
     rows = oracle_rows(cell, settings, best, runner, quiet=quiet)
     floors_all = [floor_of(cell, settings, best.law, best.gain_decades, i)[0] if i >= settings.first else rows[i].floor
                   for i in range(len(cell.heldout.scenarios))]
@@ -809,7 +819,8 @@ def run_cell(cell: Cell, settings: HeadroomSettings, runner: Runner, *, quiet: b
         law_docs[law] = {
             "heldout_mean": ls.heldout_mean, "heldout_std": float(np.std(ls.heldout_costs)),
             "heldout_costs": ls.heldout_costs, "heldout_penalised": ls.heldout_penalised,
-            "training_objective": ls.objective, "gains": ls.gains, "log10_multipliers": dict(
+            "training_objective": ls.objective, "validation_mean": float(np.mean(ls.validation_costs)),
+            "validation_costs": ls.validation_costs, "gains": ls.gains, "log10_multipliers": dict(
                 zip(ls.gain_names, ls.log10_multipliers, strict=True)), "nominal_gains": ls.nominal_gains,
             "gain_decades": ls.gain_decades, "edge": ls.edge, "edge_flag": bool(ls.edge),
             "episodes": ls.episodes, "episodes_all_attempts": ls.episodes_all_attempts, "attempts": ls.attempts,

@@ -333,7 +333,8 @@ def run_episode(env_id: str, method: Method, scenario: dict[str, Any], *, seed: 
             return Episode(row)
         meta = {"axis_names": list(base.axis_names), "delta": base.delta.tolist(),
                 "force_axis": int(np.argmax(np.abs(base.desired_force))),
-                "trajectory_axis": int(base.trajectory.axis)}
+                "trajectory_axis": int(base.trajectory.axis),
+                "path_origin": float(base.trajectory.base[base.trajectory.axis]), "scenario": dict(base.scenario)}
         return Episode(row, log, meta)
     finally:
         env.close()

@@ -13,6 +13,43 @@ import numpy as np  # noqa: E402
 
 from baselines.io import atomic_write_bytes  # noqa: E402
 
+#: Shading of the scenario families' features (tt_envs/families.py) in the time plots.
+FEATURE_SHADES = {"stiffness_patches": ("tab:purple", "stiffness patch"),
+                  "friction_patches": ("tab:brown", "friction patch"), "grooves": ("tab:gray", "groove"),
+                  "force_bursts": ("tab:red", "force burst")}
+
+
+def _spans(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
+    """(t_start, t_end) of every run of True in ``mask``."""
+    out = []
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    for a, b in zip(edges[0::2], edges[1::2], strict=True):
+        out.append((float(t[a]), float(t[min(b, t.size - 1)])))
+    return out
+
+
+def shade_features(axes, log: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+    """Shade, on every axis, the times the tool was inside a patch or groove of the scenario (its path
+    coordinate within ``[start, end]``) and the times a force burst acted, so that the features are visible
+    beside the force and position they cause. Nothing for a scenario without family features."""
+    sc = meta.get("scenario") or {}
+    t = log["t"]
+    if t.size == 0:
+        return
+    s = log["x"][:, meta["trajectory_axis"]] - meta.get("path_origin", 0.0)
+    labelled = set()
+    for key, (colour, label) in FEATURE_SHADES.items():
+        for r in sc.get(key) or ():
+            if key == "force_bursts":
+                mask = (t >= r["start"]) & (t <= r["start"] + r["duration"])
+            else:
+                mask = (s >= r["start"]) & (s <= r["end"])
+            for a, b in _spans(mask, t):
+                for i, ax in enumerate(axes):
+                    ax.axvspan(a, b, color=colour, alpha=0.12, lw=0,
+                               label=label if (i == 0 and key not in labelled) else None)
+                labelled.add(key)
+
 
 def plot_case(path, title: str, log: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
     t = log["t"]
@@ -37,6 +74,8 @@ def plot_case(path, title: str, log: dict[str, np.ndarray], meta: dict[str, Any]
     ax.set_ylabel("position errors")
     ax.set_xlabel("t (s)")
     ax.set_ylim(1e-7, None)
+    shade_features(axes, log, meta)
+    axes[0].legend(loc="best", fontsize=8)
     ax.legend(loc="best", fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
@@ -119,6 +158,8 @@ def plot_heldout_traces(path, title: str, traces: dict[str, tuple[dict[str, np.n
     axes[2].set_ylabel("‖S X_e‖ (m and rad)")
     axes[2].set_ylim(1e-7, None)
     axes[2].set_xlabel("t (s)")
+    longest_log, longest_meta = max(traces.values(), key=lambda tr: tr[0]["t"].size)
+    shade_features(axes, longest_log, longest_meta)
     for ax in axes:
         ax.legend(loc="best", fontsize=8)
         ax.grid(True, alpha=0.3)

@@ -24,10 +24,20 @@ EPISODE = 0.3  # s: smoke runs use short episodes (training and the held-out cop
 
 
 def short_heldout(tmp_path: Path, robot: str, n: int = 2, episode_length: float = EPISODE) -> Path:
-    """The first ``n`` scenarios of a robot's held-out set, with short episodes (tests only)."""
+    """The first ``n`` scenarios of a held-out set (a robot's, or ``ROBOT-FAMILY``), with short episodes
+    (tests only)."""
     hs = load_heldout(robot)
+    scenarios = []
+    for sc in hs.scenarios[:n]:
+        # A family's bursts and force steps after the short episode's end are refused (they would never act).
+        sc = dict(sc)
+        for key, at in (("force_bursts", "start"), ("force_steps", "time")):
+            if key in sc:
+                sc[key] = [r for r in sc[key] if r[at] < episode_length and r.get("start", 0.0) + r.get(
+                    "duration", 0.0) < episode_length]
+        scenarios.append(sc)
     doc = {"heldout": f"{robot}-short", "env_id": hs.env_id,
-           "env_kwargs": {**hs.env_kwargs, "episode_length": episode_length}, "scenarios": hs.scenarios[:n]}
+           "env_kwargs": {**hs.env_kwargs, "episode_length": episode_length}, "scenarios": scenarios}
     path = tmp_path / f"{robot}-short.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
@@ -36,6 +46,12 @@ def short_heldout(tmp_path: Path, robot: str, n: int = 2, episode_length: float 
 def robot_of(cfg_path: Path) -> str:
     env_id = yaml.safe_load(cfg_path.read_text())["env_id"]
     return {v: k for k, v in tt_envs.scenarios.ROBOT_ENV_IDS.items()}[env_id]
+
+
+def heldout_of(cfg_path: Path) -> str:
+    """The held-out set of a config's family (``randomize``: True is the stationary family)."""
+    family = yaml.safe_load(cfg_path.read_text())["env_kwargs"]["randomize"]
+    return tt_envs.scenarios.heldout_name(robot_of(cfg_path), "stationary" if family is True else family)
 
 
 def smoke_args(cfg_path: Path, out: Path, heldout: Path, timesteps: int, *extra: str) -> list[str]:
@@ -50,15 +66,20 @@ def test_shipped_configs_are_valid_and_documented():
         cfg = load_config(path)
         assert cfg["name"] == path.stem
         assert path.read_text().startswith("#"), f"{path.name} needs a header comment"
-        assert cfg["env_kwargs"]["randomize"] is True and cfg["eval"]["heldout"] == robot_of(path)
+        assert cfg["eval"]["heldout"] == heldout_of(path)
+        kw = cfg["env_kwargs"]
         if path.stem.endswith("_gains"):
-            kw = cfg["env_kwargs"]
+            assert kw["randomize"] is True
             assert kw["action_mode"] == "gains" and kw["agent_dt"] == kw["episode_length"]
+        if path.stem.endswith("_schedule"):
+            # Gain schedules: every agent step (20-100 ms), slew-limited, with the adapt block and its history.
+            assert kw["action_mode"] == "gains" and 0.02 <= kw["agent_dt"] <= 0.1
+            assert kw["gain_rate_limit"] > 0 and kw["adaptation_obs"] is True and kw["obs_history"] >= 1
 
 
 @pytest.mark.parametrize("cfg_path", TRAIN_CONFIGS, ids=lambda p: p.stem)
 def test_smoke_train_save_reload_evaluate(tmp_path, cfg_path):
-    heldout = short_heldout(tmp_path, robot_of(cfg_path))
+    heldout = short_heldout(tmp_path, heldout_of(cfg_path))
     out = tmp_path / "run"
     # A few thousand agent steps: several PPO updates for every config (the residual one's n_steps is 512).
     assert main(smoke_args(cfg_path, out, heldout, 2048, "--set", "eval.eval_freq=1024", "checkpoint_freq=1024")) == 0
@@ -82,8 +103,9 @@ def test_smoke_train_save_reload_evaluate(tmp_path, cfg_path):
     assert batch.shape == (3, *env.action_space.shape) and np.allclose(batch[0], action)
     # One held-out scenario end to end, through the same path tt-train's summary uses.
     hs = load_heldout(heldout)
-    res = evaluate_heldout(policy, policy.env_id, {**policy.env_kwargs, **hs.env_kwargs, "agent_dt": 0.02
-                           if policy.env_kwargs["action_mode"] != "gains" else EPISODE}, hs.scenarios[:1])
+    agent_dt = min(policy.env_kwargs["agent_dt"], EPISODE)
+    res = evaluate_heldout(policy, policy.env_id, {**policy.env_kwargs, **hs.env_kwargs, "agent_dt": agent_dt},
+                           hs.scenarios[:1])
     assert res["n_scenarios"] == 1 and np.isfinite(res["mean_cost"])
     # The summary's held-out cost is the bundle's, reproducibly.
     again = evaluate_trained(policy, str(heldout))

@@ -62,9 +62,10 @@ def test_map_files_and_fields(cell_dir, cell):
         assert eps == sorted(eps) and eps[-1] == 12  # the budget, exactly
         best = [b for c in curves for b in c["best"]]
         assert all(b1 <= b0 for b0, b1 in zip(best, best[1:], strict=False))  # best-so-far never rises
-    # The better law is chosen on its training objective, never on the held-out set.
-    objs = {law: cell["laws"][law]["training_objective"] for law in hr.LAWS}
+    # The better law is chosen on validation scenarios of the training distribution, never on the held-out set.
+    objs = {law: cell["laws"][law]["validation_mean"] for law in hr.LAWS}
     assert cell["best_constant_law"] == min(objs, key=objs.get)
+    assert all(len(cell["laws"][law]["validation_costs"]) == hr.VALIDATION_EPISODES for law in hr.LAWS)
     assert math.isclose(cell["best_constant"], cell["laws"][cell["best_constant_law"]]["heldout_mean"])
     assert len(cell["scenarios"]) == 2
     assert (cell_dir / "headroom.md").read_text().count("| planar | stationary |") == 1
@@ -243,3 +244,32 @@ def test_every_family_has_a_feature():
     assert set(hr.families()) <= set(hr.FEATURES)
     for name, spec in hr.FEATURES.items():
         assert spec.family == name and spec.scale > 0
+
+
+SCHEDULE_CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs" / "train").glob("*_schedule.yaml"))
+
+
+@pytest.mark.parametrize("cfg_path", SCHEDULE_CONFIGS, ids=lambda p: p.stem)
+def test_schedule_config_zero_action_is_its_cells_best_constant(cfg_path):
+    """A scheduling agent's a = 0 is the committed map's best constant (its gains, its law), on the
+    same held-out episode: the agent can only add a schedule around the baseline it is compared with."""
+    from agents.config import load_config
+    from agents.envs import heldout_env_kwargs
+    from tt_envs.scenarios import heldout_name, load_heldout
+
+    cfg = load_config(cfg_path)
+    robot, family = cfg_path.stem.split("_", 1)[0], cfg_path.stem.split("_", 1)[1].rsplit("_schedule", 1)[0]
+    cell = json.loads((Path(__file__).resolve().parents[1] / "results" / "headroom" / "cells" /
+                       f"{robot}-{family}.json").read_text())
+    law = cell["best_constant_law"]
+    assert cfg["env_kwargs"]["controller"] == law
+    hs = load_heldout(heldout_name(robot, family))
+    env = gym.make(cfg["env_id"], **heldout_env_kwargs(cfg["env_id"], cfg["env_kwargs"], hs.env_kwargs))
+    env.reset(seed=0, options=hs.options(0))
+    total = 0.0
+    while True:
+        _, r, term, trunc, info = env.step(np.zeros(env.action_space.shape))
+        total += r
+        if term or trunc:
+            break
+    assert -total == pytest.approx(cell["laws"][law]["heldout_costs"][0], rel=1e-4)

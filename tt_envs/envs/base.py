@@ -973,6 +973,7 @@ class TargetTrackEnv(gym.Env):
         k = max(self._k - 1, 0)
         markers.append({"type": sphere, "size": np.full(3, 0.016), "pos": self._task_point(self._log["x_des"][k]),
                         "rgba": np.array([0.1, 0.9, 0.2, 1.0])})
+        markers += self._feature_markers()
         f = self.force_arrow_sign * self._f_world
         norm = float(np.linalg.norm(f))
         if norm > 1e-9:
@@ -985,6 +986,37 @@ class TargetTrackEnv(gym.Env):
             markers.append({"type": arrow, "size": np.array([0.02, 0.02, self.FORCE_ARROW_SCALE * norm]),
                             "pos": pos, "mat": mat.ravel(), "rgba": np.array([0.9, 0.1, 0.1, 1.0])})
         return markers
+
+    #: Marker colours of the family features along the path (stiffness, friction, groove) and of a burst.
+    FEATURE_RGBA = {"stiffness_patches": (0.55, 0.2, 0.8, 0.9), "friction_patches": (0.6, 0.35, 0.1, 0.9),
+                    "grooves": (0.3, 0.3, 0.3, 0.9), "force_bursts": (1.0, 0.55, 0.0, 1.0)}
+
+    def _feature_markers(self) -> list[dict[str, Any]]:
+        """The scenario's patches and grooves as coloured spheres along the desired path (where the
+        tool passes over them), and an acting force burst as an orange arrow at the tool."""
+        sc, axis = self.scenario, int(self.trajectory.axis)
+        base = np.array(self.trajectory.base, dtype=float)
+        out = []
+        for key in families.PATH_KEYS:
+            rgba = np.array(self.FEATURE_RGBA[key])
+            for r in sc.get(key) or ():
+                for s in np.linspace(r["start"], r["end"], max(2, min(20, int((r["end"] - r["start"]) / 0.005)))):
+                    x = base.copy()
+                    x[axis] += s
+                    out.append({"type": mujoco.mjtGeom.mjGEOM_SPHERE, "size": np.full(3, 0.011),
+                                "pos": self._task_point(x), "rgba": rgba})
+        burst = float(self._series[max(self._k - 1, 0), 0]) if self._family_on[1] else 0.0
+        if burst != 0.0:
+            z = np.sign(burst) * self._dist_dir * self.force_arrow_sign * -1.0
+            helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+            xa = np.cross(helper, z)
+            xa /= np.linalg.norm(xa)
+            mat = np.column_stack([xa, np.cross(z, xa), z])
+            out.append({"type": mujoco.mjtGeom.mjGEOM_ARROW,
+                        "size": np.array([0.015, 0.015, self.FORCE_ARROW_SCALE * abs(burst)]),
+                        "pos": self._tool_pos + self.marker_offset, "mat": mat.ravel(),
+                        "rgba": np.array(self.FEATURE_RGBA["force_bursts"])})
+        return out
 
     def render(self):
         """``rgb_array``: an (H, W, 3) uint8 frame; ``human``: a window. Both draw the robot, the
