@@ -476,11 +476,9 @@ def bench_vector(env_id: str, sizes: tuple[int, ...] = VECTOR_SIZES, threads: tu
     env.close()
     for venv, _, _ in batched.values():
         venv.close()
-    import numba
-
     med = {key: float(np.median(v)) for key, v in samples.items()}
     out: dict[str, Any] = {"frame_skip": fs, "sizes": list(sizes), "threads": usable, "max_threads": max_threads(),
-                           "threading_layer": numba.threading_layer(), "rounds": rounds,
+                           "rounds": rounds,
                            "raw_physics_per_s": med["raw"], "single_agent_per_s": med["single"],
                            "batched": {key: med[key] for key in batched}, "subproc": {}, "async": {}}
     for n in sizes:
@@ -513,8 +511,8 @@ def vector_markdown(results: dict[str, Any]) -> str:
         threads = r["threads"]
         lines += [f"## {env_id}", "",
                   f"one env (env.step): {single:.0f} agent steps/s = {single * fs:.0f} physics steps/s; raw mj_step "
-                  f"loop: {r['raw_physics_per_s']:.0f} physics steps/s; frame_skip {fs}; threading layer "
-                  f"{r['threading_layer']}, {r['max_threads']} threads available.", "",
+                  f"loop: {r['raw_physics_per_s']:.0f} physics steps/s; frame_skip {fs}; {r['max_threads']} threads "
+                  "available (the calling thread and T - 1 helpers).", "",
                   "| N | " + " | ".join(f"batched {t} thr" for t in threads) + " | SubprocVecEnv | AsyncVectorEnv "
                   f"| batched {threads[-1]} thr physics steps/s | x one env | x SubprocVecEnv | per core / raw |",
                   "|---" * (len(threads) + 7) + "|"]

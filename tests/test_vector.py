@@ -5,6 +5,9 @@ the runs (short episodes)."""
 
 from __future__ import annotations
 
+import os
+import threading
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -12,7 +15,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import tt_envs
 from tt_envs.registry import ROBOTS
-from tt_envs.vector import TargetTrackVectorEnv, max_threads
+from tt_envs.vector import StepTeam, TargetTrackVectorEnv, max_threads
 
 gym.register_envs(tt_envs)
 
@@ -101,6 +104,81 @@ def test_threads_do_not_change_results():
             obs.append(vec.step(rng.uniform(-1, 1, vec.action_space.shape))[0])
         runs.append(np.stack(obs))
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def _run(vec, seed=11, steps=12):
+    obs = [vec.reset(seed=seed)[0]]
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        obs.append(vec.step(rng.uniform(-1, 1, vec.action_space.shape))[0])
+    return np.stack(obs)
+
+
+def test_vector_envs_stepped_from_several_python_threads_at_once():
+    # Each vector env has its own helper threads (numba's workqueue layer aborted on this).
+    robot = ROBOTS[0]
+    vecs = [TargetTrackVectorEnv(4, robot=robot.name, num_threads=2, **SHORT) for _ in range(2)]
+    alone = [_run(vec, seed=s) for vec, s in zip(vecs, (1, 2), strict=True)]
+    together: list = [None, None]
+
+    def work(i):
+        together[i] = _run(vecs[i], seed=i + 1)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for a, b in zip(alone, together, strict=True):
+        np.testing.assert_array_equal(a, b)
+    for vec in vecs:
+        vec.close()
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
+def test_threaded_vector_env_works_in_a_forked_child():
+    # Threads do not survive a fork: the child's team starts its own helpers (GNU OpenMP would hang).
+    vec = TargetTrackVectorEnv(4, robot=ROBOTS[0].name, num_threads=2, **SHORT)
+    expected = _run(vec)
+    pid = os.fork()
+    if pid == 0:  # the child: report equality through the exit status only
+        try:
+            ok = np.array_equal(_run(vec), expected)
+        finally:
+            os._exit(0 if ok else 1)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    vec.close()
+
+
+def test_step_team_runs_every_thread_and_reports_errors():
+    seen: list[str] = []
+    lock = threading.Lock()
+
+    def record():
+        with lock:
+            seen.append(threading.current_thread().name)
+
+    before = set(threading.enumerate())
+    team = StepTeam(2)
+    team.run(record)
+    helpers = set(threading.enumerate()) - before
+    assert len(helpers) == 2
+    assert len(seen) == 3 and seen.count(threading.current_thread().name) == 1
+
+    def fail():
+        if threading.current_thread() is not threading.main_thread():
+            raise ZeroDivisionError("in a helper")
+
+    with pytest.raises(ZeroDivisionError, match="in a helper"):
+        team.run(fail)
+    seen.clear()
+    team.run(record)  # still usable after a helper's error
+    assert len(seen) == 3
+    team.close()
+    for t in helpers:
+        t.join(timeout=5)
+    assert not any(t.is_alive() for t in helpers)
 
 
 def test_seeds_options_and_reset_mask():

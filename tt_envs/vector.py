@@ -4,9 +4,11 @@
 default mode for these ids) builds a :class:`TargetTrackVectorEnv`. Its N envs are ordinary
 :class:`~tt_envs.envs.base.TargetTrackEnv` objects (own ``mjModel``/``mjData``, law, records) whose
 per-env buffers are rows of one :class:`~tt_envs.envs.records.Batch` (env ``b`` holds row ``b``), so
-the batched observations, rewards and flags are those arrays themselves. ``step`` makes one numba
-call, a ``parallel=True`` loop (``prange``) over the N envs' :class:`StepRecord` structs that calls
-the same compiled ``agent_step`` a single env calls, on ``num_threads`` threads with the GIL released.
+the batched observations, rewards and flags are those arrays themselves. ``step`` runs one compiled loop
+over the N envs' :class:`StepRecord` structs that calls the same compiled ``agent_step`` a single env
+calls, on ``num_threads`` threads with the GIL released: the calling thread and ``num_threads - 1``
+helper threads (:class:`StepTeam`) each run the loop, taking the next env from a shared atomic
+counter until none is left.
 MuJoCo is thread-safe across separate ``mjData`` (each env has its own model and data too). Each env
 of a batch therefore computes exactly what it computes alone: same seed, scenario and actions give
 the same bits (``tests/test_vector.py``).
@@ -31,12 +33,22 @@ Conventions (Gymnasium 1.x vector API, as ``SyncVectorEnv``):
 
 ``inner_loop="python"`` (the reference loop) has no compiled step to batch and is refused.
 
-Threads: numba's ``workqueue`` layer unless ``NUMBA_THREADING_LAYER`` says otherwise (see below).
+Threads: not numba's ``parallel=True``. Its ``workqueue`` layer leaves the calling thread waiting
+while two pool threads run the two halves; Linux wakes both onto the one idle core (the caller still
+holds the other) and does not move a task that ran less than 0.5 ms ago to the core the caller then
+frees, so the halves of a short call (8 PUMA envs: 2 x 300 us) ran one after the other on one core
+(traced: zero overlap, a 2-thread call 1.3x slower than 1 thread). Its OpenMP layer lets the caller
+take part, but is not fork-safe (GNU OpenMP) and needs ``OMP_WAIT_POLICY`` set before it loads (its
+spinning workers starved the loaded machine). Here the caller takes part and the helpers block on
+locks; claiming envs one by one lets a thread that got its core late do less, so a loaded machine
+costs the second thread nothing instead of slowing the call down.
 """
 
 from __future__ import annotations
 
 import os
+import threading
+import weakref
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -44,7 +56,9 @@ import numba
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba import njit, prange
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 from numba.typed import List as TypedList
 
 from tt_envs.envs.base import TargetTrackEnv
@@ -53,53 +67,143 @@ from tt_envs.registry import robot as find_robot
 
 __all__ = ["PlanarVectorEnv", "PumaVectorEnv", "StewartVectorEnv", "TargetTrackVectorEnv", "max_threads"]
 
-_BATCH_STEPS: dict[tuple[Callable, bool], Callable] = {}
-
-# Numba's threading layer, unless the user chose one (NUMBA_THREADING_LAYER): workqueue. Its default
-# here is OpenMP (libgomp), whose workers spin at the end of each parallel region; on the shared 2-core
-# machine (load above 2) a 2-thread step of 8 PUMA envs then ran 10x slower than 1 thread (1000 vs
-# 11000 agent steps/s), where workqueue ran as fast as 1 thread or faster. Workqueue cannot run two
-# parallel calls at once from different Python threads (numba aborts): step each vector env from one
-# thread, or set NUMBA_THREADING_LAYER=omp (OMP_WAIT_POLICY=passive avoids the spinning).
-# This has to happen before the process's first parallel launch, which fixes the layer.
-if "NUMBA_THREADING_LAYER" not in os.environ and numba.config.THREADING_LAYER == "default":
-    numba.config.THREADING_LAYER = "workqueue"
+_BATCH_STEPS: dict[Callable, Callable] = {}
 
 
 def max_threads() -> int:
-    """The most threads a batched step can use: numba's pool size (``NUMBA_NUM_THREADS``, the cores)."""
+    """The most threads a batched step can use: numba's thread count (``NUMBA_NUM_THREADS``, the
+    cores unless the user caps it)."""
     return int(numba.config.NUMBA_NUM_THREADS)
 
 
-def batch_step_of(agent_step: Callable, parallel: bool = True) -> Callable:
-    """``batch_step(recs, actions, active, ok, num_threads)``: ``agent_step`` on every env ``b`` with
-    ``active[b]``, in a ``prange`` loop over the typed list of records (memoised per agent step, so a
-    process compiles it once per (robot, law) whatever N is).
+@intrinsic
+def _fetch_add(typingctx, counter, value):
+    """``counter[0] += value`` as one atomic read-modify-write; returns the old value (numba has no
+    atomics of its own on the CPU)."""
+    sig = types.int64(counter, value)
 
-    ``parallel=False`` is the same loop compiled serially, for one thread: a parallel launch wakes a
-    pool thread and waits for it even with one thread (about 45 µs here, a third of a PUMA step)."""
-    key = (agent_step, parallel)
-    fn = _BATCH_STEPS.get(key)
+    def codegen(context, builder, signature, args):
+        ty = signature.args[0]
+        array = context.make_array(ty)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, ty, array, [context.get_constant(types.intp, 0)])
+        return builder.atomic_rmw("add", ptr, args[1], "seq_cst")
+
+    return sig, codegen
+
+
+def batch_step_of(agent_step: Callable) -> Callable:
+    """``batch_step(recs, actions, active, ok, counter)``: ``agent_step`` on every env ``b`` with
+    ``active[b]``, each ``b`` taken from the atomic ``counter[0]`` (set it to 0 first), until all
+    are taken. Several threads can run it at once on the same arguments: each env is stepped by
+    exactly one of them. Memoised per agent step, so a process compiles it once per (robot, law)."""
+    fn = _BATCH_STEPS.get(agent_step)
     if fn is None:
-        if parallel:
 
-            @njit(parallel=True, nogil=True)
-            def batch_step(recs, actions, active, ok, num_threads):
-                numba.set_num_threads(num_threads)
-                for j in prange(actions.shape[0]):
-                    b = np.int64(j)  # prange's index is unsigned; a typed list takes a signed one
-                    if active[b]:
-                        ok[b] = agent_step(recs[b], actions[b])
-        else:
+        @njit(nogil=True)
+        def batch_step(recs, actions, active, ok, counter):
+            n = actions.shape[0]
+            while True:
+                b = _fetch_add(counter, 1)
+                if b >= n:
+                    return
+                if active[b]:
+                    ok[b] = agent_step(recs[b], actions[b])
 
-            @njit(nogil=True)
-            def batch_step(recs, actions, active, ok, num_threads):
-                for b in range(actions.shape[0]):
-                    if active[b]:
-                        ok[b] = agent_step(recs[b], actions[b])
-
-        fn = _BATCH_STEPS[key] = batch_step
+        fn = _BATCH_STEPS[agent_step] = batch_step
     return fn
+
+
+class _Job:
+    """What a :class:`StepTeam`'s helpers share: the call to run, its errors, the stop flag."""
+
+    def __init__(self) -> None:
+        self.fn: Callable | None = None
+        self.args: tuple[Any, ...] = ()
+        self.errors: list[BaseException] = []
+        self.stop = False
+
+
+def _serve(job: _Job, go: threading.Lock, done: threading.Lock) -> None:
+    """A helper thread: wait for ``go``, run the job, release ``done``; until ``job.stop``."""
+    while True:
+        go.acquire()
+        if job.stop:
+            done.release()
+            return
+        try:
+            assert job.fn is not None
+            job.fn(*job.args)
+        except BaseException as exc:  # re-raised by StepTeam.run: the caller must not wait forever
+            job.errors.append(exc)
+        done.release()
+
+
+def _stop(job: _Job, gos: list[threading.Lock], dones: list[threading.Lock], pid: int) -> None:
+    if os.getpid() != pid:
+        return  # a forked child (its finalizer runs at exit): the helpers were the parent's
+    job.stop = True
+    for go in gos:
+        go.release()
+    for done in dones:
+        done.acquire()
+
+
+class StepTeam:
+    """Runs ``fn(*args)`` (a ``nogil`` compiled function that shares out its own work, as
+    ``batch_step``) on the calling thread and ``helpers`` daemon threads at once, and returns when
+    all are done.
+
+    Each helper blocks on its own lock between calls, so an idle team costs no CPU and a wake-up is
+    one futex call. The helpers start on first use, and again in a forked child (threads do not
+    survive a fork); they end with :meth:`close` or when the team is garbage-collected (they hold
+    no reference to it)."""
+
+    def __init__(self, helpers: int):
+        self.helpers = helpers
+        self._pid = -1
+        self._job = _Job()
+        self._go: list[threading.Lock] = []
+        self._done: list[threading.Lock] = []
+        self._finalizer: weakref.finalize | None = None
+
+    def _start(self) -> None:
+        if self._finalizer is not None:
+            self._finalizer.detach()  # the parent's helpers, in a forked child
+        self._pid = os.getpid()
+        self._job = _Job()
+        self._go = [threading.Lock() for _ in range(self.helpers)]
+        self._done = [threading.Lock() for _ in range(self.helpers)]
+        for go, done in zip(self._go, self._done, strict=True):
+            go.acquire()
+            done.acquire()
+            threading.Thread(target=_serve, args=(self._job, go, done), daemon=True, name="tt-envs-step").start()
+        self._finalizer = weakref.finalize(self, _stop, self._job, self._go, self._done, self._pid)
+
+    def run(self, fn: Callable, *args: Any) -> None:
+        """``fn(*args)`` on this thread and every helper at once; re-raises a helper's exception."""
+        if self._pid != os.getpid():
+            self._start()
+        job = self._job
+        job.fn, job.args = fn, args
+        for go in self._go:
+            go.release()
+        try:
+            fn(*args)
+        finally:
+            for done in self._done:
+                done.acquire()
+            job.fn, job.args = None, ()
+        if job.errors:
+            error = job.errors[0]
+            job.errors.clear()
+            raise error
+
+    def close(self) -> None:
+        """End the helper threads (a later :meth:`run` starts new ones)."""
+        if self._finalizer is not None and self._pid == os.getpid():
+            self._finalizer()
+        self._finalizer = None
+        self._pid = -1
 
 
 def _check_count(name: str, value: Any, hi: int | None = None) -> int:
@@ -177,6 +281,8 @@ class TargetTrackVectorEnv(VectorEnv):
         self._ended = a["out.ended"][:, 0]
         self._recs: TypedList | None = None
         self._batch_step: Callable | None = None
+        self._counter = np.zeros(1, dtype=np.int64)  # batch_step's next env to claim
+        self._team = StepTeam(self.num_threads - 1) if self.num_threads > 1 else None
         self._ok = np.ones(self.num_envs, dtype=np.bool_)
         self._all = np.ones(self.num_envs, dtype=np.bool_)
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
@@ -191,7 +297,7 @@ class TargetTrackVectorEnv(VectorEnv):
         for env in self.envs:
             recs.append(env._rec)
         self._recs = recs
-        self._batch_step = batch_step_of(self.envs[0]._step_fns.agent_step, parallel=self.num_threads > 1)
+        self._batch_step = batch_step_of(self.envs[0]._step_fns.agent_step)
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         """``actions`` as a C-contiguous float64 ``(num_envs, k)`` array; refuses other kinds, shapes and
@@ -221,7 +327,11 @@ class TargetTrackVectorEnv(VectorEnv):
             raise RuntimeError(f"env(s) {np.flatnonzero(over).tolist()} have ended and were not reset: "
                                f"reset them first (autoreset_mode={self.autoreset_mode.value})")
         self._ok[:] = True
-        self._batch_step(self._recs, actions, active, self._ok, self.num_threads)
+        self._counter[0] = 0
+        if self._team is None:
+            self._batch_step(self._recs, actions, active, self._ok, self._counter)
+        else:
+            self._team.run(self._batch_step, self._recs, actions, active, self._ok, self._counter)
         if not self._ok.all():  # unreachable after _check_actions; the compiled step's own guard
             raise ValueError(f"env(s) {np.flatnonzero(~self._ok).tolist()} refused non-finite actions")
 
@@ -400,6 +510,8 @@ class TargetTrackVectorEnv(VectorEnv):
         return self.get_attr("np_random")
 
     def close_extras(self, **kwargs: Any) -> None:
+        if getattr(self, "_team", None) is not None:
+            self._team.close()
         for env in getattr(self, "envs", []):
             env.close()
 
