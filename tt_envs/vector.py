@@ -282,7 +282,9 @@ class TargetTrackVectorEnv(VectorEnv):
         self._recs: TypedList | None = None
         self._batch_step: Callable | None = None
         self._counter = np.zeros(1, dtype=np.int64)  # batch_step's next env to claim
-        self._team = StepTeam(self.num_threads - 1) if self.num_threads > 1 else None
+        # More threads than envs would only wake helpers that find nothing to claim.
+        helpers = min(self.num_threads, self.num_envs) - 1
+        self._team = StepTeam(helpers) if helpers > 0 else None
         self._ok = np.ones(self.num_envs, dtype=np.bool_)
         self._all = np.ones(self.num_envs, dtype=np.bool_)
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
