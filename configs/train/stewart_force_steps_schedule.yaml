@@ -1,0 +1,44 @@
+# stewart, force_steps: a gain-scheduling agent (PPO) that sets the hybrid gains every 0.05 s.
+# Written by scripts/make_schedule_configs.py from results/headroom/cells/stewart-force_steps.json (see its
+# docstring). The env's `gains` are the cell's best constant (tuned by tt-headroom on training
+# scenarios, 768 episodes per law; never on the held-out set), so the action a = 0 is that
+# constant and K = K_best * 10**(a * gain_decades): the agent can only add a schedule around it.
+# Why these settings: gain_decades 1 (the schedule oracle's slopes stayed within it);
+# gain_rate_limit 4 decades/s (0.2 decade per agent step) so that the gains cannot chatter
+# at the agent rate; agent_dt 0.05 s (240 decisions per episode): fast enough for a patch
+# crossing or a burst (a few hundred ms), slow enough that one decision's effect shows in its reward;
+# adaptation_obs with obs_history 4 (a frame stack of the adapt block, 4 x 0.05 s of
+# memory); gamma 0.95 (a ~1 s horizon: the force loop's settling time); log_std_init
+# -1.5 (std 0.22 in action units = 0.22 decades of exploration: larger noise alone
+# costs more than a schedule can win); VecNormalize on observations (SI quantities of very different
+# scales) and rewards; reward_floor -20 (training only) keeps a rare diverged step (-100) from swamping
+# the reward statistics. Settings were chosen before training, from the oracle's time scales, not on
+# the held-out set, which is only evaluated (a learning curve; model.zip is the final model).
+# Budget: 300000 agent steps = 1250 episodes (the limit is 30 min here).
+name: stewart_force_steps_schedule
+env_id: TargetTrack-Stewart-v0
+env_kwargs:
+  controller: hybrid
+  gains: {kp: 13363.8, ki: 3.25898, kd: 327.192, c1: 0.0130013, c2: 0.196929}
+  action_mode: gains
+  gain_decades: 1.0
+  agent_dt: 0.05
+  gain_rate_limit: 4.0
+  adaptation_obs: true
+  obs_history: 4
+  episode_length: 12.0
+  randomize: force_steps
+algorithm: PPO
+policy: MlpPolicy
+hyperparameters: {learning_rate: 0.0003, n_steps: 1024, batch_size: 256, n_epochs: 10, gamma: 0.95, gae_lambda: 0.9,
+  clip_range: 0.2, ent_coef: 0.0}
+policy_kwargs:
+  net_arch: [64, 64]
+  log_std_init: -1.5
+total_timesteps: 300000
+n_envs: 2
+seed: 0
+normalize: {norm_obs: true, norm_reward: true}
+eval: {heldout: stewart-force_steps, eval_freq: 75000}
+checkpoint_freq: 50000
+reward_floor: -20.0
