@@ -117,8 +117,12 @@ def main() -> None:
     # (6 significant digits), on the same held-out episodes; it must match the cell's costs.
     zero = evaluate_trained_zero(args.runs[0], heldout_name(robot, family), first=len(hs.scenarios))
     const = np.array(list(zero.values()))
-    zero_diff = float(np.abs(const - cell_const).max())
-    if zero_diff > 1e-3 * max(1.0, float(cell_const.max())):
+    # An episode that ends at the force limit ends with its agent step: at 50 ms steps sooner than in the
+    # map's one-step-per-episode runs, so its error integral is shorter; those are compared on the penalty.
+    clean = (cell_const < 50.0) & (const < 50.0)
+    zero_diff = float(np.abs(const - cell_const)[clean].max())
+    if zero_diff > 1e-3 * max(1.0, float(cell_const[clean].max())) or not np.array_equal(cell_const >= 50.0,
+                                                                                        const >= 50.0):
         raise SystemExit(f"the config's zero action is not the cell's best constant: {const} vs {cell_const}")
     names = [s["name"] for s in hs.scenarios]
     seeds, table, per_run = [], [], []
