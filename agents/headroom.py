@@ -89,6 +89,8 @@ from typing import Any
 import numpy as np
 
 from agents.config import ConfigError
+from tt_envs.families import FAMILIES
+from tt_envs.scenarios import heldout_name
 
 LAWS = ("hybrid", "target_tracking")
 LAW_SHORT = {"hybrid": "HC", "target_tracking": "TT"}
@@ -101,42 +103,15 @@ MAP_FIELDS = ("robot", "family", "best_constant", "oracle_constant", "oracle_sch
 
 
 # ------------------------------------------------------------------ families and features
-@dataclass(frozen=True)
-class FamilyInfo:
-    """Stand-in for ``tt_envs.scenarios.Family`` while the scenario families are not on main."""
-
-    name: str
-    robots: tuple[str, ...]
-    feature: str
-    doc: str
-
-
-def families() -> dict[str, Any]:
-    """``tt_envs.scenarios.FAMILIES`` when it exists; else only ``stationary`` (``randomize=True``)."""
-    from tt_envs import scenarios as sc
-
-    fam = getattr(sc, "FAMILIES", None)
-    if fam:
-        return dict(fam)
-    return {"stationary": FamilyInfo("stationary", tuple(sc.ROBOT_ENV_IDS), "path / travel",
-                                     "today's randomize=True: every parameter constant within the episode")}
-
-
-def heldout_name(robot: str, family: str) -> str:
-    return robot if family == "stationary" else f"{robot}-{family}"
-
-
 def randomize_value(family: str) -> Any:
     return True if family == "stationary" else family
 
 
 def _travel(env: Any) -> float:
-    """The trajectory's travel along its axis: 2 A for the sinusoid, the stroke's travel."""
-    from tt_envs.tasks import kernels
-
-    traj = env.unwrapped.trajectory
-    amp, _ = traj.amplitude_period()
-    return max(2.0 * amp if traj.kernel_kind == kernels.SINUSOID else amp, 1e-9)
+    """The trajectory's travel along its axis (``TargetTrackEnv.stroke_length``), never 0."""
+    base = env.unwrapped
+    amp, _ = base.trajectory.amplitude_period()
+    return max(base.stroke_length(amp), 1e-9)
 
 
 def _nominal(env: Any, name: str) -> float:
@@ -406,7 +381,11 @@ class Cell:
     family: str
     env_id: str
     heldout: Any  # tt_envs.scenarios.HeldoutSet
-    heldout_seed: int | None
+
+    @property
+    def heldout_seed(self) -> int | None:
+        """The seed the held-out scenarios were drawn with (the file's ``seed``)."""
+        return self.heldout.seed
 
     @property
     def name(self) -> str:
@@ -422,23 +401,11 @@ class Cell:
         return out
 
 
-def _heldout_seed(hs: Any) -> int | None:
-    seed = getattr(hs, "seed", None)
-    if seed is None:
-        import yaml
-
-        try:
-            seed = (yaml.safe_load(Path(hs.path).read_text()) or {}).get("seed")
-        except (OSError, yaml.YAMLError):
-            seed = None
-    return None if seed is None else int(seed)
-
-
 def make_cells(robots: Sequence[str], fams: Sequence[str]) -> list[Cell]:
     """The cells asked for (families that do not apply to a robot are left out); raises ConfigError."""
     from tt_envs.scenarios import ROBOT_ENV_IDS, load_heldout
 
-    known = families()
+    known = FAMILIES
     for r in robots:
         if r not in ROBOT_ENV_IDS:
             raise ConfigError(f"--robots: robot={r!r} is not allowed; choose from {list(ROBOT_ENV_IDS)}")
@@ -459,7 +426,7 @@ def make_cells(robots: Sequence[str], fams: Sequence[str]) -> list[Cell]:
                 raise ConfigError(f"cell {r}-{f}: no held-out set {heldout_name(r, f)!r}: {exc}") from None
             if hs.env_id != ROBOT_ENV_IDS[r]:
                 raise ConfigError(f"cell {r}-{f}: held-out set {hs.name!r} is for {hs.env_id}, not {ROBOT_ENV_IDS[r]}")
-            cells.append(Cell(r, f, hs.env_id, hs, _heldout_seed(hs)))
+            cells.append(Cell(r, f, hs.env_id, hs))
     if not cells:
         raise ConfigError(f"no cell: none of the families {list(fams)} applies to the robots {list(robots)}")
     return cells
@@ -842,7 +809,7 @@ def run_cell(cell: Cell, settings: HeadroomSettings, runner: Runner, *, quiet: b
         "floor_beaten": [r.name for r in rows if r.oracle_schedule < r.floor],
         "agent": None, "agent_first": None, "agent_source": None,
         "feature": {"family": cell.family, "doc": FEATURES[cell.family].doc, "scale": FEATURES[cell.family].scale,
-                    "family_feature": str(getattr(families()[cell.family], "feature", ""))},
+                    "family_feature": FAMILIES[cell.family].feature},
         "laws": law_docs, "scenarios": [asdict(r) for r in rows],
         "settings": {**asdict(settings), "laws": list(settings.laws), "trials": settings.trials,
                      "training_seeds": training_seeds(cell, settings),
@@ -1113,7 +1080,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     settings = settings_from_args(args)
     if importlib.util.find_spec("cmaes") is None:
         raise ConfigError("the 'cmaes' package is missing (pip install cmaes, or the train extra)")
-    cells = make_cells(args.robots, args.families or list(families()))
+    cells = make_cells(args.robots, args.families or list(FAMILIES))
     if settings.first > min(len(c.heldout.scenarios) for c in cells):
         raise ConfigError(f"--first={settings.first} must be <= {min(len(c.heldout.scenarios) for c in cells)} "
                           "(the scenarios of the smallest held-out set)")
@@ -1155,8 +1122,8 @@ def main(argv: list[str] | None = None) -> int:
 
         if args.robot not in ROBOT_ENV_IDS:
             raise ConfigError(f"--robot={args.robot!r} is not allowed; choose from {list(ROBOT_ENV_IDS)}")
-        if args.family not in families():
-            raise ConfigError(f"--family={args.family!r} is not allowed; choose from {list(families())}")
+        if args.family not in FAMILIES:
+            raise ConfigError(f"--family={args.family!r} is not allowed; choose from {list(FAMILIES)}")
         doc = fill_agent(args.out, args.robot, args.family, args.results, args.method)
         print(f"tt-headroom: {args.robot}-{args.family}: agent {doc['agent']:.4g} (first {doc['first']}: "
               f"{doc['agent_first']:.4g})")

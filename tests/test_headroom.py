@@ -241,7 +241,7 @@ def test_edge_gain_widens_the_box(monkeypatch):
 
 
 def test_every_family_has_a_feature():
-    assert set(hr.families()) <= set(hr.FEATURES)
+    assert set(hr.FAMILIES) <= set(hr.FEATURES)
     for name, spec in hr.FEATURES.items():
         assert spec.family == name and spec.scale > 0
 

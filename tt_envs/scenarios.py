@@ -362,6 +362,8 @@ class HeldoutSet:
     scenarios: list[dict[str, Any]]
     path: Path
     lines: dict[str, str] | None = None
+    #: The seed the scenarios were drawn with (the file's ``seed``; None if it names none).
+    seed: int | None = None
 
     def options(self, i: int) -> dict[str, Any]:
         """``reset`` options for scenario ``i`` (its name stripped)."""
@@ -398,8 +400,9 @@ def load_heldout(robot_or_path: str | Path, *, check_env: bool = True) -> Heldou
                          error=ScenarioError, what="a mapping with keys heldout, env_id, env_kwargs, scenarios")
     name = val.string(f"{ydoc.at('heldout')}: heldout", doc["heldout"], error=ScenarioError)
     env_id = val.string(f"{ydoc.at('env_id')}: env_id", doc["env_id"], error=ScenarioError)
+    seed = None
     if "seed" in doc and doc["seed"] is not None:
-        val.integer(f"{ydoc.at('seed')}: seed", doc["seed"], lo=0, error=ScenarioError)
+        seed = val.integer(f"{ydoc.at('seed')}: seed", doc["seed"], lo=0, error=ScenarioError)
     env_kwargs = {} if doc.get("env_kwargs") is None else doc["env_kwargs"]
     if not isinstance(env_kwargs, dict):
         raise ScenarioError(f"{ydoc.at('env_kwargs')}: env_kwargs must be a mapping, got {env_kwargs!r}")
@@ -434,7 +437,8 @@ def load_heldout(robot_or_path: str | Path, *, check_env: bool = True) -> Heldou
         check_scenario(checked, where=f"{at}: scenario {sname!r}")
         out.append({"name": sname, **checked})
         lines[sname] = at
-    hs = HeldoutSet(name=name, env_id=env_id, env_kwargs=dict(env_kwargs), scenarios=out, path=path, lines=lines)
+    hs = HeldoutSet(name=name, env_id=env_id, env_kwargs=dict(env_kwargs), scenarios=out, path=path, lines=lines,
+                    seed=seed)
     if check_env:
         _check_heldout_env(hs, ydoc)
     return hs
@@ -457,10 +461,3 @@ def _check_heldout_env(hs: HeldoutSet, ydoc: val.YamlDoc) -> None:
     finally:
         env.close()
 
-
-def robot_of_env(env_id: str) -> str:
-    """The robot name of a Gymnasium id (``"TargetTrack-PUMA-v0"`` -> ``"puma"``)."""
-    for name, eid in ROBOT_ENV_IDS.items():
-        if eid == env_id:
-            return name
-    raise ScenarioError(f"env_id={env_id!r} is not allowed; choose one of {sorted(ROBOT_ENV_IDS.values())}")
