@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.config import ConfigError, load_config
+from agents.config import ConfigError, cli_overrides, load_config
 from agents.storage import add_worker_arguments
 
 
@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError("--study-workers > 1 and --study-name need --storage URL")
         if args.workers < 1:
             raise ConfigError(f"--workers={args.workers} must be >= 1")
-        cfg = load_config(args.config, [f"env_kwargs.{kv}" for kv in args.env_kwargs])
+        cfg = load_config(args.config, cli_overrides((), args.env_kwargs))
         seed = cfg["seed"] if args.seed is None else args.seed
         settings_list = scenario_settings(cfg, args.heldout, args.first, trials=args.trials,
                                           sampler=args.sampler or cfg["tune"].get("sampler", "cmaes"), seed=seed,

@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.config import ConfigError, load_config, yaml_dump
+from agents.config import ConfigError, cli_overrides, load_config, yaml_dump
 from agents.envs import EnvFactory, env_properties, without_randomize
 from agents.storage import add_worker_arguments
 
@@ -517,7 +517,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.storage is None and (args.study_workers > 1 or args.study_name is not None):
             raise ConfigError("--study-workers > 1 and --study-name need --storage URL (a study that processes "
                               "share: postgresql://... or journal:PATH)")
-        cfg = load_config(args.config, [f"env_kwargs.{kv}" for kv in args.env_kwargs])
+        cfg = load_config(args.config, cli_overrides((), args.env_kwargs))
         budget = _budget(args, cfg)
         per_trial = args.episodes_per_trial or cfg["tune"].get("episodes_per_trial", DEFAULT_EPISODES_PER_TRIAL)
         if per_trial < 1:
