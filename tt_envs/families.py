@@ -70,6 +70,10 @@ FEATURE_KEYS: dict[str, tuple[tuple[str, str], ...]] = {
 }
 #: Path features (over s) and time features (over t).
 PATH_KEYS = ("stiffness_patches", "friction_patches", "grooves")
+#: The field of a path record that holds its transition length.
+TRANSITION_FIELD = {"stiffness_patches": "blend", "friction_patches": "blend", "grooves": "edge"}
+#: The scenario parameter a patch sets (checked as that parameter is).
+PATCH_PARAMETER = {"stiffness_patches": "stiffness", "friction_patches": "friction"}
 TIME_KEYS = ("force_bursts", "force_steps")
 #: Grid points of the terrain table over the path (0.5 mm apart on a 0.5 m stroke).
 TERRAIN_POINTS = 1024
@@ -244,8 +248,6 @@ class FeatureLimits:
 def check_feature(key: str, value: Any, limits: FeatureLimits | None = None, *, where: str = "scenario",
                   error: type[Exception] = FeatureError) -> list[dict[str, float]]:
     """A family feature (a list of records) checked and as floats; raise ``error`` naming the record."""
-    from tt_envs.scenarios import check_value
-
     lim = limits or FeatureLimits()
     label = f"{where} {key}" if where == "scenario" else f"{where}: {key}"
     if key not in FEATURE_KEYS:
@@ -264,14 +266,14 @@ def check_feature(key: str, value: Any, limits: FeatureLimits | None = None, *, 
         r = {}
         for f, unit in fields_:
             r[f] = val.real(f"{at}.{f}", rec[f], unit=unit, error=error)
-        _check_record(key, r, at, lim, error, check_value)
+        _check_record(key, r, at, lim, error)
         out.append(r)
     _check_order(key, out, label, error)
     return out
 
 
-def _check_record(key: str, r: dict[str, float], at: str, lim: FeatureLimits, error: type[Exception],
-                  check_value: Any) -> None:
+def _check_record(key: str, r: dict[str, float], at: str, lim: FeatureLimits, error: type[Exception]) -> None:
+    from tt_envs.scenarios import check_value  # scenarios imports this module
     def refuse(field_: str, allowed: str, reason: str = "") -> None:
         why = f" ({reason})" if reason else ""
         raise error(f"{at}.{field_}={r[field_]!r} is not allowed: must be {allowed}{why}")
@@ -283,18 +285,14 @@ def _check_record(key: str, r: dict[str, float], at: str, lim: FeatureLimits, er
             refuse("end", f"> start={r['start']:g} m")
         if r["end"] > MAX_PATH:
             refuse("end", f"<= {MAX_PATH:g} m", "beyond every robot's workspace")
-        width = "blend" if key != "grooves" else "edge"
+        width = TRANSITION_FIELD[key]
         if not 0.0 < r[width] <= MAX_BLEND:
             refuse(width, f"> 0 and <= {MAX_BLEND:g} m", "a physical transition has a length; an instantaneous "
                    "change at the same surface height would put the tool deep into a stiff material at once")
-    if key == "stiffness_patches":
+    if key in PATCH_PARAMETER:
+        name = PATCH_PARAMETER[key]
         try:
-            check_value("stiffness", r["stiffness"], where=f"{at}")
-        except ValueError as exc:
-            raise error(str(exc)) from None
-    if key == "friction_patches":
-        try:
-            check_value("friction", r["friction"], where=f"{at}")
+            check_value(name, r[name], where=at)
         except ValueError as exc:
             raise error(str(exc)) from None
     if key == "grooves" and not 0.0 < r["depth"] <= MAX_GROOVE_DEPTH:
@@ -324,7 +322,7 @@ def _check_order(key: str, recs: list[dict[str, float]], label: str, error: type
     for i in range(1, len(recs)):
         a, b = recs[i - 1], recs[i]
         if key in PATH_KEYS:
-            w = "blend" if key != "grooves" else "edge"
+            w = TRANSITION_FIELD[key]
             if b["start"] - b[w] < a["end"] + a[w]:
                 raise error(f"{label}[{i}]: start - {w} = {b['start'] - b[w]:g} m overlaps record {i - 1} "
                             f"(end + {w} = {a['end'] + a[w]:g} m); allowed: sorted, disjoint records")

@@ -431,10 +431,9 @@ class TargetTrackEnv(gym.Env):
         n = self._normal
         np.multiply(n, n @ self._tool_vel, out=self._v_t)
         np.subtract(self._tool_vel, self._v_t, out=self._v_t)
-        if self._family_on[0]:
-            fn = contact_force(self._contact_now, depth, rate, n, self._v_t, self._f_world)
-        else:
-            fn = self.contact.force(depth, rate, n, self._v_t, self._f_world)
+        # The terrain's local stiffness and friction when a family's path features are on.
+        params = self._contact_now if self._family_on[0] else self.contact.params
+        fn = contact_force(params, float(depth), float(rate), n, self._v_t, self._f_world)
         self._depth = depth
         self._task_wrench(self._f_world, self._F)
         np.subtract(self.desired_force, self._F, out=self._F_e)
