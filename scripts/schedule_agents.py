@@ -4,7 +4,7 @@ the map's ``agent`` column.
     python scripts/schedule_agents.py --cell puma-stiffness_patches --runs models/puma_stiffness_patches_schedule/seed*
 
 For each run (a ``tt-train`` run of ``configs/train/ROBOT_FAMILY_schedule.yaml``, one seed each): the
-final model on every scenario of the cell's held-out set (``agents.heldout.evaluate_trained``, the
+final model on every scenario of the cell's held-out set (``agents.heldout.evaluate_heldout``, the
 seeding ``tt-eval`` uses). Against the best constant's cost on the same episodes (the cell's
 ``laws[LAW].heldout_costs``; the config's ``a = 0`` is that constant, which this script re-checks on the
 first scenarios): the mean cost with a 95 % bootstrap interval over scenarios and seeds (10 000
@@ -42,7 +42,8 @@ def bootstrap(table: np.ndarray, n: int = 10_000, seed: int = 0) -> tuple[float,
 
 
 def trace(policy, env_id: str, env_kwargs: dict, scenario: dict, seed: int) -> dict[str, np.ndarray]:
-    """One episode of the policy: per agent step the gains, the privileged state; the physics log."""
+    """One episode of the policy: per agent step the gains, the privileged state; the physics log and
+    what ``baselines.plots.shade_features`` needs of the env (``meta``)."""
     import gymnasium as gym
 
     env = gym.make(env_id, **env_kwargs)
@@ -56,15 +57,16 @@ def trace(policy, env_id: str, env_kwargs: dict, scenario: dict, seed: int) -> d
         state.append(env.unwrapped.privileged_state())
         if term or trunc:
             break
-    log = env.unwrapped.episode_log()
-    names = list(env.unwrapped.action_gains)
-    nominal = env.unwrapped.nominal_gains
+    base = env.unwrapped
+    meta = {"force_axis": int(np.argmax(np.abs(base.desired_force))), "trajectory_axis": int(base.trajectory.axis),
+            "path_origin": float(base.trajectory.base[base.trajectory.axis]), "scenario": scenario}
+    out = {"t": np.array(t), "gains": np.array(gains), "names": list(base.action_gains),
+           "nominal": base.nominal_gains, "state": state, "log": base.episode_log(), "meta": meta}
     env.close()
-    return {"t": np.array(t), "gains": np.array(gains), "names": names, "nominal": nominal, "state": state,
-            "log": log}
+    return out
 
 
-def plot(path: Path, title: str, tr: dict, feature_key: str, meta: dict) -> None:
+def plot(path: Path, title: str, tr: dict, feature_key: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -81,6 +83,7 @@ def plot(path: Path, title: str, tr: dict, feature_key: str, meta: dict) -> None
     axes[1].plot(tr["t"], feat, "k-", lw=1.0)
     axes[1].set_ylabel(f"{feature_key} at the tool")
     log = tr["log"]
+    meta = tr["meta"]
     fa = meta["force_axis"]
     axes[2].plot(log["t"], log["f"][:, fa], "b-", lw=0.8, label="actual")
     axes[2].plot(log["t"], log["f_des"][:, fa], "k--", lw=1.2, label="desired")
@@ -96,8 +99,9 @@ def plot(path: Path, title: str, tr: dict, feature_key: str, meta: dict) -> None
 
 
 def main() -> None:
+    from agents.envs import heldout_env_kwargs
     from agents.headroom import write_map
-    from agents.heldout import evaluate_trained
+    from agents.heldout import evaluate_heldout
     from agents.policy import load_trained_policy
     from baselines.io import atomic_write_json, atomic_write_text
     from tt_envs.families import FAMILIES
@@ -113,10 +117,15 @@ def main() -> None:
     robot, family, law = cell["robot"], cell["family"], cell["best_constant_law"]
     cell_const = np.array(cell["laws"][law]["heldout_costs"])
     hs = load_heldout(heldout_name(robot, family))
+    policies = [load_trained_policy(run) for run in args.runs]
+
+    def env_kwargs(policy) -> dict:
+        return heldout_env_kwargs(policy.env_id, policy.config["env_kwargs"], hs.env_kwargs)
+
     # The baseline: the config's zero action, i.e. the cell's best constant as the config writes its gains
     # (6 significant digits), on the same held-out episodes; it must match the cell's costs.
-    zero = evaluate_trained_zero(args.runs[0], heldout_name(robot, family), first=len(hs.scenarios))
-    const = np.array(list(zero.values()))
+    zero = evaluate_heldout(None, policies[0].env_id, env_kwargs(policies[0]), hs.scenarios)
+    const = np.array([r["cost"] for r in zero["per_scenario"]])
     # An episode that ends at the force limit ends with its agent step: at 50 ms steps sooner than in the
     # map's one-step-per-episode runs, so its error integral is shorter; those are compared on the penalty.
     clean = (cell_const < 50.0) & (const < 50.0)
@@ -126,9 +135,8 @@ def main() -> None:
         raise SystemExit(f"the config's zero action is not the cell's best constant: {const} vs {cell_const}")
     names = [s["name"] for s in hs.scenarios]
     seeds, table, per_run = [], [], []
-    for run in args.runs:
-        policy = load_trained_policy(run)
-        res = evaluate_trained(policy, heldout_name(robot, family))
+    for run, policy in zip(args.runs, policies, strict=True):
+        res = evaluate_heldout(policy, policy.env_id, env_kwargs(policy), hs.scenarios)
         costs = np.array([r["cost"] for r in res["per_scenario"]])
         assert [r["name"] for r in res["per_scenario"]] == names
         table.append(costs)
@@ -173,19 +181,9 @@ def main() -> None:
     atomic_write_text(dest / f"{args.cell}.md", "\n".join(lines))
     # The median scenario by the agent's mean relative change, traced with the first run.
     med = int(np.argsort(rel.mean(axis=0))[len(names) // 2])
-    policy = load_trained_policy(args.runs[0])
-    from agents.envs import heldout_env_kwargs
-
-    kw = heldout_env_kwargs(policy.env_id, policy.config["env_kwargs"], hs.env_kwargs)
-    tr = trace(policy, policy.env_id, kw, hs.scenarios[med], seed=med)
-    feature_key = FAMILIES[family].feature
-    import gymnasium as gym
-
-    base = gym.make(policy.env_id, **kw).unwrapped
-    meta = {"force_axis": int(np.argmax(np.abs(base.desired_force))), "trajectory_axis": int(base.trajectory.axis),
-            "path_origin": float(base.trajectory.base[base.trajectory.axis]), "scenario": hs.scenarios[med]}
+    tr = trace(policies[0], policies[0].env_id, env_kwargs(policies[0]), hs.scenarios[med], seed=med)
     plot(dest / f"{args.cell}.png", f"{args.cell}: gains, median scenario {names[med]} "
-         f"(agent {table[0, med]:.3f} vs constant {const[med]:.3f})", tr, feature_key, meta)
+         f"(agent {table[0, med]:.3f} vs constant {const[med]:.3f})", tr, FAMILIES[family].feature)
     cell["agent"] = float(table.mean())
     cell["agent_first"] = float(table[:, :first].mean())
     cell["agent_source"] = (f"scripts/schedule_agents.py: {len(args.runs)} seed(s), "
@@ -193,21 +191,6 @@ def main() -> None:
     atomic_write_json(cell_path, cell)
     write_map(args.map)
     print("\n".join(lines))
-
-
-def evaluate_trained_zero(run: Path, heldout: str, first: int) -> dict[str, float]:
-    """The run's env with the zero action on the first scenarios: must equal the best constant."""
-    from agents.heldout import evaluate_heldout
-    from agents.policy import load_trained_policy
-    from tt_envs.scenarios import load_heldout
-
-    policy = load_trained_policy(run)
-    hs = load_heldout(heldout)
-    from agents.envs import heldout_env_kwargs
-
-    kw = heldout_env_kwargs(policy.env_id, policy.config["env_kwargs"], hs.env_kwargs)
-    res = evaluate_heldout(None, policy.env_id, kw, hs.scenarios[:first])
-    return {r["name"]: float(r["cost"]) for r in res["per_scenario"]}
 
 
 if __name__ == "__main__":
