@@ -48,6 +48,10 @@ eval: $(STAMP)
 	for d in models/*_schedule; do n=$$(basename $$d _schedule); cell=$$(echo $$n | sed 's/_/-/'); \
 		$(PY) scripts/schedule_agents.py --cell $$cell --runs $$d/seed* || exit 1; done
 	$(VENV)/bin/tt-headroom report --out results/headroom
+	@# The action-space study's learning curves (models/action-spaces/NAME/seedS, trained by
+	@# scripts/train_action_spaces.sh) beside the committed baselines: table, JSON, figure, no simulation.
+	$(VENV)/bin/tt-curves report --runs models/action-spaces --baselines results/action-spaces/baselines.json \
+		--out results/action-spaces
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -45,7 +45,7 @@ ALGORITHMS = ("PPO", "SAC")
 POLICIES = ("MlpPolicy",)
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "silu", "gelu")
 NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
-EVAL_KEYS = ("heldout", "eval_freq")
+EVAL_KEYS = ("heldout", "eval_freq", "at_start")
 TUNE_KEYS = ("episodes_per_trial", "sampler", "budget_episodes", "scenarios")
 SAMPLERS = ("cmaes", "tpe")
 SCENARIO_MODES = ("fixed", "fresh")
@@ -334,6 +334,9 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
         ev.setdefault("eval_freq", 0)
         _need(_is_int(ev["eval_freq"]) and ev["eval_freq"] >= 0,
               f"eval.eval_freq={ev['eval_freq']!r} must be an integer >= 0 (timesteps; 0: only at the end)")
+        ev.setdefault("at_start", False)
+        _need(isinstance(ev["at_start"], bool),
+              f"eval.at_start={ev['at_start']!r} must be true or false (evaluate the untrained policy first)")
         cfg["eval"] = ev
         if check_env:  # a typo here used to surface only after training, as a traceback
             _check_heldout(ev["heldout"], cfg["env_id"])

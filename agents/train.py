@@ -196,8 +196,7 @@ def train(cfg: dict[str, Any], out: Path, *, resume: bool = False, overwrite: bo
         model.set_random_seed(cfg["seed"] + ckpt.steps)
         if ckpt.replay_buffer is not None and cfg["algorithm"] in OFF_POLICY:
             model.load_replay_buffer(str(ckpt.replay_buffer))
-        state.episodes = int(ckpt.state.get("episodes", 0))
-        state.wall_before_s = float(ckpt.state.get("wall_time_s", 0.0))
+        state.restore(ckpt.state)
 
     checkpointer = PeriodicCheckpoint(out / "checkpoints", cfg["checkpoint_freq"], state,
                                       replay_buffer=cfg["algorithm"] in OFF_POLICY)
@@ -206,7 +205,8 @@ def train(cfg: dict[str, Any], out: Path, *, resume: bool = False, overwrite: bo
     evaluator = None
     if heldout_set is not None:
         evaluator = HeldoutEval(build_eval_env(cfg, heldout_set), n_eval_episodes=len(heldout_set.scenarios),
-                                every=cfg["eval"]["eval_freq"], log_dir=out / "eval", verbose=0 if quiet else 1)
+                                every=cfg["eval"]["eval_freq"], log_dir=out / "eval", verbose=0 if quiet else 1,
+                                state=state, at_start=cfg["eval"]["at_start"])
         if ckpt is not None:
             evaluator.preload(ckpt.steps)
         callbacks.append(evaluator)
@@ -214,6 +214,7 @@ def train(cfg: dict[str, Any], out: Path, *, resume: bool = False, overwrite: bo
         callbacks.append(ProgressBar(cfg["total_timesteps"], state, desc=f"tt-train {cfg['name']}"))
 
     remaining = cfg["total_timesteps"] - model.num_timesteps
+    state.t_start = time.perf_counter()  # wall time counts learning (and evaluations), not the set-up
     interrupted = False
     try:
         model.learn(total_timesteps=remaining, callback=callbacks, reset_num_timesteps=ckpt is None,
@@ -239,7 +240,9 @@ def train(cfg: dict[str, Any], out: Path, *, resume: bool = False, overwrite: bo
     summary: dict[str, Any] = {
         "name": cfg["name"], "env_id": cfg["env_id"], "algorithm": cfg["algorithm"],
         "timesteps": int(model.num_timesteps), "episodes": state.episodes,
-        "wall_time_s": state.wall_s(), "wall_time_this_process_s": time.perf_counter() - t_wall0,
+        "safety_terminations": state.safety_terminations,
+        "wall_time_s": state.wall_s(), "train_wall_time_s": state.train_wall_s(),
+        "wall_time_this_process_s": time.perf_counter() - t_wall0,
         "n_envs": cfg["n_envs"], "vec_env": cfg["vec_env"], "seed": cfg["seed"], "cpu_count": os.cpu_count(),
         "resumed_from_timesteps": ckpt.steps if ckpt is not None else None,
     }

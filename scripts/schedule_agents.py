@@ -25,20 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.stats import bootstrap
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def bootstrap(table: np.ndarray, n: int = 10_000, seed: int = 0) -> tuple[float, float]:
-    """95 % interval of the mean of a (seeds x scenarios) table, resampling scenarios and seeds."""
-    rng = np.random.default_rng(seed)
-    s, m = table.shape
-    means = np.empty(n)
-    for i in range(n):
-        rows = rng.integers(0, s, s)
-        cols = rng.integers(0, m, m)
-        means[i] = table[np.ix_(rows, cols)].mean()
-    lo, hi = np.quantile(means, [0.025, 0.975])
-    return float(lo), float(hi)
 
 
 def trace(policy, env_id: str, env_kwargs: dict, scenario: dict, seed: int) -> dict[str, np.ndarray]:

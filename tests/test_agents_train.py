@@ -90,7 +90,8 @@ def test_smoke_train_save_reload_evaluate(tmp_path, cfg_path):
     assert summary["timesteps"] >= 2048 and summary["episodes"] > 0 and summary["wall_time_s"] > 0
     assert np.isfinite(summary["final_heldout_mean_cost"]) and summary["final_heldout"]["n_scenarios"] == 2
     with np.load(out / "eval" / "evaluations.npz") as ev:
-        assert list(ev["timesteps"][:2]) == [1024, 2048] and ev["results"].shape[1] == 2
+        start = [0] if load_config(cfg_path)["eval"]["at_start"] else []  # the untrained policy first
+        assert list(ev["timesteps"][:len(start) + 2]) == [*start, 1024, 2048] and ev["results"].shape[1] == 2
     assert latest_checkpoint(out / "checkpoints").steps == summary["timesteps"]
 
     policy = load_trained_policy(out)
