@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from agents.config import ConfigError, cli_overrides, load_config, read_yaml, yaml_load
-from baselines.cli import OneLineArgumentParser, OutputDirError, check_output_dir, fail
+from baselines.cli import OneLineArgumentParser, OutputDirError, check_output_dir, fail, positive_int
 from baselines.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 
 #: Validation scenarios: ``reset(seed=VALIDATION_SEED + k)`` of the training distribution.
@@ -73,7 +73,8 @@ class RunCurve:
     env_id: str
     seed: int
     heldout: str
-    sim_episodes: list[float]  # agent steps x agent_dt / episode_length at each evaluation
+    episodes_per_step: float  # agent_dt / episode_length: simulated episodes per agent step
+    sim_episodes: list[float]  # timesteps x episodes_per_step at each evaluation
     timesteps: list[int]
     train_episodes: list[float]  # finished training episodes (nan: a run from before these were logged)
     train_wall_s: list[float]
@@ -116,6 +117,7 @@ def load_run(run_dir: str | Path) -> RunCurve:
     return RunCurve(
         run=str(run_dir), name=cfg["name"], env_id=cfg["env_id"], seed=int(cfg["seed"]),
         heldout=summary["final_heldout"]["set"],
+        episodes_per_step=agent_dt / episode_length,
         sim_episodes=[t * agent_dt / episode_length for t in timesteps], timesteps=timesteps,
         train_episodes=extra["episodes"], train_wall_s=extra["train_wall_s"],
         safety_terminations=extra["safety_terminations"], mean_cost=mean_cost,
@@ -342,7 +344,7 @@ def summarize(name: str, runs: Sequence[RunCurve], base: Mapping[str, Any]) -> d
     reach_best = [first_reach(r, NEAR_BEST * base["best_constant"]) for r in runs]
     return {
         "name": name, "robot": base["robot"], "seeds": [r.seed for r in runs],
-        "budget_sim_episodes": max(r.total_timesteps * r.sim_episodes[-1] / max(r.timesteps[-1], 1) for r in runs),
+        "budget_sim_episodes": max(r.total_timesteps * r.episodes_per_step for r in runs),
         "episodes_to_paper_tt": reach_tt, "episodes_to_near_best": reach_best,
         "untrained_mean": (float(np.mean([r.mean_cost[0] for r in runs]))
                            if all(r.sim_episodes[0] == 0 for r in runs) else None),
@@ -425,6 +427,9 @@ def plot(path: Path, groups: Mapping[str, Sequence[RunCurve]], baselines: Mappin
     for j, robot in enumerate(robots):
         base = baselines[robot]
         names = [n for n in groups if groups[n][0].env_id == base["env_id"]]
+        # One colour per mode on every robot (the study's modes first, in their order).
+        modes = sorted({_mode(n, robot) for n in names} - set(MODE_ORDER))
+        order = [*MODE_ORDER, *modes]
         for i, (xkey, xlabel) in enumerate((("sim_episodes", "simulated episodes (15 s each)"),
                                             ("train_wall_s", "training wall time (s)"))):
             ax = axes[i, j]
@@ -434,8 +439,6 @@ def plot(path: Path, groups: Mapping[str, Sequence[RunCurve]], baselines: Mappin
                 n = min(len(r.mean_cost) for r in runs)
                 y = np.array([r.mean_cost[:n] for r in runs])
                 x = np.nanmean(np.array([getattr(r, xkey)[:n] for r in runs]), axis=0)
-                # One colour per mode on every robot (the study's modes first, in their order).
-                order = list(MODE_ORDER) + sorted(m for m in {_mode(n, robot) for n in names} if m not in MODE_ORDER)
                 c = colors[order.index(mode) % len(colors)]
                 ax.plot(x, y.mean(axis=0), "o-", ms=3, color=c,
                         label=f"{mode} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
@@ -500,8 +503,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--config", type=Path, required=True, nargs="+")
     s.add_argument("--grid", nargs="+", required=True, metavar="KEY=V1,V2")
     s.add_argument("--episodes", type=float, required=True, help="simulated episodes per candidate")
-    s.add_argument("--validation", type=int, default=16, help="validation scenarios per candidate")
-    s.add_argument("--jobs", type=int, default=1, help="candidates trained at once")
+    s.add_argument("--validation", type=positive_int, default=16, help="validation scenarios per candidate")
+    s.add_argument("--jobs", type=positive_int, default=1, help="candidates trained at once")
     s.add_argument("--out", type=Path, default=Path("runs/action-spaces-search"))
     s.add_argument("--results", type=Path, default=DEFAULT_RESULTS, help="folder of search.json and search.md")
     b = sub.add_parser("baselines", help="paper and tuned constants on the held-out sets")
@@ -515,11 +518,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _check_positive(name: str, value: float) -> None:
-    if not value > 0:
-        raise ConfigError(f"{name}={value!r} must be > 0")
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -527,9 +525,8 @@ def main(argv: list[str] | None = None) -> int:
             check_output_dir(args.root)
             train_seeds(args.config, args.seeds, args.root, sets=args.sets, quiet=args.quiet)
         elif args.command == "search":
-            _check_positive("--episodes", args.episodes)
-            _check_positive("--validation", args.validation)
-            _check_positive("--jobs", args.jobs)
+            if not args.episodes > 0:
+                raise ConfigError(f"--episodes={args.episodes!r} must be > 0")
             check_output_dir(args.out)
             check_output_dir(args.results)
             grid = parse_grid(args.grid)

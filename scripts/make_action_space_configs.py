@@ -2,7 +2,7 @@
 action space learns best).
 
     python scripts/make_action_space_configs.py                 # the configs, from CHOSEN below
-    python scripts/make_action_space_configs.py --print-grid    # the search grid, one line per candidate
+    python scripts/make_action_space_configs.py --print-search  # the tt-curves search that chose them
 
 Five modes per robot (PUMA and planar arm), all on today's stationary scenario family
 (``randomize: true``), all with the same budget of simulated time, ``BUDGET_EPISODES`` episodes of
@@ -33,6 +33,8 @@ EVAL_EVERY_EPISODES = 50
 ROBOTS = {"puma": "TargetTrack-PUMA-v0", "planar": "TargetTrack-Planar-v0"}
 MODES = ("torque", "residual_tt", "residual_hc", "gains_step", "gains_episode")
 
+#: Simulated episodes each search candidate trains for.
+SEARCH_EPISODES = 80
 #: The search grid (learning_rate x log_std_init). Torque's is a superset of the others': it gets the
 #: widest try (a smaller exploration noise too: 1 unit of action is the whole torque limit).
 GRID = {
@@ -126,13 +128,14 @@ reward_floor: -20.0
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--print-grid", action="store_true")
+    p.add_argument("--print-search", action="store_true", help="the tt-curves search command of each PUMA mode")
     args = p.parse_args()
-    if args.print_grid:
+    if args.print_search:
         for mode, grid in GRID.items():
-            for lr in grid["learning_rate"]:
-                for std in grid["log_std_init"]:
-                    print(mode, lr, std)
+            values = {key: ",".join(str(float(v)) for v in vs) for key, vs in grid.items()}
+            print(f"tt-curves search --config configs/train/puma_{mode}.yaml --episodes {SEARCH_EPISODES} --grid "
+                  f"hyperparameters.learning_rate={values['learning_rate']} "
+                  f"policy_kwargs.log_std_init={values['log_std_init']}")
         return
     for robot in ROBOTS:
         for mode in MODES:
