@@ -134,12 +134,14 @@ def make_vec_env(factories: Sequence[EnvFactory], *, subprocess: bool | None = N
 def reward_floor_wrapper(venv, floor: float):
     """Training only: raise each step's reward to at least ``floor`` before the learner sees it.
 
-    A diverged or over-force episode costs ``divergence_penalty`` / ``safety_penalty`` (100), two
-    orders of magnitude above a typical episode's cost (~0.5-5). With exploration noise a few such
-    episodes per batch then dominate the reward statistics (VecNormalize's scale, PPO's advantage
-    normalisation), and the signal that ranks the stable gains drowns. A floor of e.g. -20 still makes
-    a failure the worst outcome by far. Evaluation, ``train_summary.json`` and ``rollout/ep_rew_mean``
-    (VecMonitor sits below this wrapper) use the true rewards.
+    A diverged or over-force episode costs its penalty plus the time it cut off at the worst-case
+    rate (thousands; ``tt_envs`` Episode End), three to four orders of magnitude above a typical
+    episode's cost (~0.5-5). With exploration noise a few such episodes per batch can dominate the
+    reward statistics (VecNormalize's scale, PPO's advantage normalisation). But a floor also makes
+    ending early cheap again (a floor of -20 is cheaper than finishing a poor episode), which is the
+    incentive the env's termination cost removes: the action-space configs use none. Evaluation,
+    ``train_summary.json`` and ``rollout/ep_rew_mean`` (VecMonitor sits below this wrapper) use the
+    true rewards.
     """
     import numpy as np
     from stable_baselines3.common.vec_env import VecEnvWrapper

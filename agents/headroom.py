@@ -19,7 +19,8 @@ scenario pinned, reset seed ``--eval-seed + index``. A cell computes:
    it is compared with): ``--coarse-fraction`` of them on a Latin hypercube over the box plus the
    nominal point, the rest on CMA-ES (the ``cmaes`` package) restarted ``--restarts`` times from the
    best distinct coarse points whose episodes all ended without a penalty (stable starts, so the
-   plateau of force-limit episodes at a cost of ~100 cannot stall it; distinct = at least
+   cliff of force-limit episodes, each costing more than any finished one, cannot stall it;
+   distinct = at least
    ``--min-distance`` decades apart in some gain). A restart that converges early hands its budget
    on; after the planned restarts, any budget left restarts from the best point. If a gain of the
    best point lies within 0.1 decade of the box's edge, the law's search is run again with
@@ -1003,6 +1004,20 @@ def _env_overrides(items: Iterable[str]) -> dict[str, Any]:
     return out
 
 
+def _check_env_kwargs(cells: Sequence[Cell], settings: HeadroomSettings) -> None:
+    """Every cell's env built once with ``--env-kwargs`` (cheap: nothing runs), so that a bad keyword
+    is refused before the first episode, naming it."""
+    import gymnasium as gym
+
+    import tt_envs  # noqa: F401
+
+    for env_id in dict.fromkeys(c.env_id for c in cells):
+        try:
+            gym.make(env_id, **settings.env_kwargs).close()
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"--env-kwargs rejected by {env_id}: {exc}") from None
+
+
 def settings_from_args(args: argparse.Namespace) -> HeadroomSettings:
     checks = [("--budget", args.budget, 1), ("--per-trial", args.per_trial, 1), ("--restarts", args.restarts, 1),
               ("--first", args.first, 1), ("--oracle-trials", args.oracle_trials, 1),
@@ -1085,6 +1100,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--first={settings.first} must be <= {min(len(c.heldout.scenarios) for c in cells)} "
                           "(the scenarios of the smallest held-out set)")
     _check_out_dir(args.out)
+    _check_env_kwargs(cells, settings)
     from baselines.io import atomic_write_json
 
     runner = Runner(args.workers)

@@ -34,7 +34,7 @@ def evaluate_heldout(policy: Any, env_id: str, env_kwargs: Mapping[str, Any], sc
     """Roll ``policy`` (or ``None``: the zero action) out once on every scenario.
 
     Returns ``{"mean_cost", "std_cost", "median_cost", "max_cost", "n_scenarios", "n_diverged",
-    "n_force_limit", "per_scenario": [{"name", "cost", "combined_error", "penalty", ...}]}``.
+    "n_force_limit", "per_scenario": [{"name", "cost", "combined_error", "penalty", "remaining_cost", ...}]}``.
     """
     env = EnvFactory(env_id, dict(env_kwargs), scenarios)()
     if policy is None:
@@ -50,6 +50,7 @@ def evaluate_heldout(policy: Any, env_id: str, env_kwargs: Mapping[str, Any], sc
                 "return": total,
                 "combined_error": float(m.get("combined_error", math.nan)),
                 "penalty": float(m.get("penalty", 0.0)),
+                "remaining_cost": float(m.get("remaining_cost", 0.0)),
                 "diverged": bool(m.get("diverged", info.get("diverged", False))),
                 "force_limit_exceeded": bool(m.get("force_limit_exceeded", False)),
                 "agent_steps": steps,

@@ -47,10 +47,11 @@ METHOD_ORDER = ("paper_hc", "paper_tt", "tuned", "trained")
 REFERENCE = "paper_tt"
 PAPER_CONTROLLERS = {"paper_hc": "hybrid", "paper_tt": "target_tracking"}
 #: Training keywords that say how the policy acts; they stay the policy's even if the held-out set names them.
-POLICY_KEYS = ("action_mode", "agent_dt", "controller", "gains", "gain_decades", "residual_scale")
+POLICY_KEYS = ("action_mode", "agent_dt", "controller", "gains", "gain_decades", "residual_scale",
+               "gravity_compensation")
 #: Held-out keywords that define the cost; a gains file tuned under other values is flagged.
 COST_KEYS = ("episode_length", "position_weight", "force_weight", "position_scale", "force_scale",
-             "force_limit", "safety_penalty", "divergence_penalty")
+             "force_limit", "safety_penalty", "divergence_penalty", "termination_cost_rate")
 #: |cost - episode_metrics cost| allowed (relative to max(1, |cost|)): summation order only.
 COST_TOLERANCE = 1e-9
 

@@ -33,7 +33,9 @@ class ScriptedPolicy:
 
     * ``"gains"`` and ``"residual"`` modes: the zero action (nominal gains; no residual torque);
     * ``"torque"`` mode: the law's torques computed from the env's current state
-      (:meth:`TargetTrackEnv.scripted_torque`), divided by the torque limit. Acting every physics
+      (:meth:`TargetTrackEnv.scripted_torque`) as the action that applies them
+      (:meth:`TargetTrackEnv.torque_action`: less the env's gravity compensation, divided by the
+      torque limit). Acting every physics
       step (``agent_dt = physics_dt``) this reproduces the inner controller of the other modes; with a
       longer agent step the torque is held (zero-order hold), as any torque policy's is.
 
@@ -56,4 +58,4 @@ class ScriptedPolicy:
         if self.env.action_mode != "torque":
             return np.zeros(self.action_space.shape, dtype=self.action_space.dtype), state
         tau = self.env.scripted_torque()
-        return np.clip(tau / self.env.torque_limit, -1.0, 1.0).astype(self.action_space.dtype), state
+        return self.env.torque_action(tau).astype(self.action_space.dtype), state

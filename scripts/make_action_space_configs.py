@@ -8,7 +8,8 @@ Five modes per robot (PUMA and planar arm), all on today's stationary scenario f
 (``randomize: true``), all with the same budget of simulated time, ``BUDGET_EPISODES`` episodes of
 15 s (``total_timesteps = BUDGET_EPISODES * 15 s / agent_dt``):
 
-- ``torque``: the motor torques ``a * torque_limit``, no inner law, no gravity compensation;
+- ``torque``: the motor torques ``a * torque_limit`` plus the env's gravity compensation ``g(q)``
+  (``gravity_compensation``, on by default), no inner law;
 - ``residual_tt`` / ``residual_hc``: ``a * residual_scale`` on top of the paper's TT / HC law;
 - ``gains_step``: the five TT gains ``K0 * 10**a`` every agent step;
 - ``gains_episode``: the same gains, once per episode (``agent_dt`` = the episode).
@@ -55,8 +56,8 @@ CHOSEN = {
 }
 
 WHY = {
-    "torque": "the motor torques a * torque_limit, no inner law and no gravity compensation: the agent must "
-              "learn to hold the arm up, reach the surface and press, from the reward alone.",
+    "torque": "the motor torques a * torque_limit plus the env's gravity compensation g(q), no inner law: a = 0 "
+              "holds the arm; the agent must learn to track and press from the reward alone.",
     "residual_tt": "a * residual_scale (0.1 x each motor's torque limit) on top of the paper's TT law; a = 0 is "
                    "the paper's TT.",
     "residual_hc": "a * residual_scale (0.1 x each motor's torque limit) on top of the paper's hybrid control "
@@ -98,8 +99,8 @@ def config(robot: str, mode: str, hp: dict[str, float]) -> str:
 # the planar arm reuses the PUMA's choice); """ + (
         "gamma 0 (one decision per episode); " if episode else
         "gamma 0.98 (a ~1 s horizon: the time scale of the tracking errors); ") + """VecNormalize on
-# observations and rewards; reward_floor -20 (training only) so that a force-limit step (-100 or worse)
-# does not swamp the reward statistics.
+# observations and rewards. No reward_floor: an early end is charged the rest of the episode at the
+# worst-case cost rate, and a floor on the training reward would make ending early cheap again.
 """
     return header + f"""name: {robot}_{mode}
 env_id: {ROBOTS[robot]}
@@ -122,7 +123,6 @@ seed: 0
 normalize: {{norm_obs: true, norm_reward: true}}
 eval: {{heldout: {robot}, eval_freq: {every}, at_start: true}}
 checkpoint_freq: {every}
-reward_floor: -20.0
 """
 
 

@@ -58,11 +58,12 @@ def test_return_identity_in_every_mode(env_id, mode):
     final = infos[-1]
     m = final["episode_metrics"]
     penalty = sum(i["penalty"] for i in infos[1:])
+    remaining = sum(i["remaining_cost"] for i in infos[1:])
     if not final["diverged"]:
         assert m["combined_error"] == pytest.approx(e_pos + e_force, rel=1e-9)
     assert rewards.sum() == pytest.approx(-m["cost"], rel=1e-12)
-    assert m["cost"] == pytest.approx(m["combined_error"] + penalty, rel=1e-12)
-    assert m["penalty"] == penalty
+    assert m["cost"] == pytest.approx(m["combined_error"] + penalty + remaining, rel=1e-12)
+    assert m["penalty"] == penalty and m["remaining_cost"] == pytest.approx(remaining, rel=1e-12)
     assert final["scenario"] == infos[0]["scenario"]
 
 
@@ -86,8 +87,9 @@ def test_residual_zero_is_the_nominal_controller_and_adds_exactly_its_scale(env_
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_torque_mode_applies_action_times_limit(env_id):
-    env = gym.make(env_id, action_mode="torque", episode_length=0.1, agent_dt=0.01).unwrapped
+def test_torque_mode_without_gravity_compensation_applies_action_times_limit(env_id):
+    env = gym.make(env_id, action_mode="torque", gravity_compensation=False, episode_length=0.1,
+                   agent_dt=0.01).unwrapped
     rng = np.random.default_rng(0)
     actions = [rng.uniform(-0.01, 0.01, env.action_space.shape) for _ in range(10)]
     _episode(env, actions)
@@ -95,6 +97,43 @@ def test_torque_mode_applies_action_times_limit(env_id):
     expected = np.repeat(np.array(actions) * env.torque_limit, 10, axis=0)
     np.testing.assert_allclose(tau, expected, rtol=1e-12)
     np.testing.assert_array_equal(env.data.actuator_force, tau[-1])
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("loop", ["compiled", "python"])
+def test_torque_mode_adds_mujocos_gravity_and_zero_holds_the_arm(env_id, loop):
+    """Default torque mode: the motors apply ``a * torque_limit + g(q)``. At the start (q at rest) g is
+    MuJoCo's own gravity force (``qfrc_bias`` at zero velocity, mapped to the actuators), and the zero
+    action holds the arm where it starts."""
+    kw = dict(gravity=True) if env_id.startswith("TargetTrack-Stewart") else {}
+    env = gym.make(env_id, action_mode="torque", episode_length=0.5, agent_dt=0.02, inner_loop=loop, **kw).unwrapped
+    env.reset(seed=0)
+    q0 = env.data.qpos.copy()
+    a = np.full(env.action_space.shape, 0.01)
+    env.step(a)
+    tau0 = env.episode_log()["tau"][0]
+    if not env_id.startswith("TargetTrack-Stewart"):  # serial arms: actuators are the joints (gear 1)
+        import mujoco
+
+        d = mujoco.MjData(env.model)
+        d.qpos[:] = q0
+        mujoco.mj_forward(env.model, d)
+        np.testing.assert_allclose(tau0, 0.01 * env.torque_limit + d.qfrc_bias, rtol=1e-9, atol=1e-9)
+    assert np.abs(env._g).max() > 1.0  # gravity is on, so the check above is not trivially zero
+    env.reset(seed=0)
+    for _ in range(25):
+        env.step(np.zeros(env.action_space.shape))
+    drift = np.abs(env.data.qpos - q0).max()
+    assert drift < 0.02, f"the zero action let the arm drift {drift:.3g} rad (m) in 0.5 s"
+
+
+def test_gravity_compensation_keyword_is_checked():
+    with pytest.raises(ValueError, match="gravity_compensation='yes' must be True or False"):
+        gym.make("TargetTrack-PUMA-v0", action_mode="torque", gravity_compensation="yes")
+    with pytest.raises(ValueError, match="gravity_compensation=False needs action_mode='torque'"):
+        gym.make("TargetTrack-PUMA-v0", action_mode="gains", gravity_compensation=False)
+    assert gym.make("TargetTrack-PUMA-v0", action_mode="torque",
+                    gravity_compensation=np.bool_(False)).unwrapped.gravity_compensation is False
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -146,7 +185,13 @@ def test_force_limit_terminates_with_penalty_and_flag(env_id):
     assert final["penalty"] == 7.0
     assert final["max_normal_force"] > 1.05 * f0
     assert final["episode_metrics"]["force_limit_exceeded"] == 1.0
-    assert rewards[-1] == pytest.approx(final["reward_position"] + final["reward_force"] - 7.0)
+    # The time the early end cut off is charged at the worst-case rate.
+    left = env.episode_length - final["time"]
+    assert left > 0.1
+    assert final["remaining_cost"] == pytest.approx(env.worst_cost_rate * left, rel=1e-9)
+    assert final["episode_metrics"]["remaining_cost"] == final["remaining_cost"]
+    assert rewards[-1] == pytest.approx(final["reward_position"] + final["reward_force"] - 7.0
+                                        - final["remaining_cost"])
     assert rewards.sum() == pytest.approx(-final["episode_metrics"]["cost"], rel=1e-12)
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(env.action_space.shape))

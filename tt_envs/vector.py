@@ -361,7 +361,7 @@ class TargetTrackVectorEnv(VectorEnv):
             "in_contact": o.in_contact.item(), "contact_fraction": o.contact_fraction.item(),
             "max_normal_force": o.max_normal_force.item(),
             "diverged": o.diverged.item(), "force_limit_exceeded": o.force_exceeded.item(),
-            "penalty": o.penalty.item(),
+            "penalty": o.penalty.item(), "remaining_cost": o.remaining_cost.item(),
         }
         if env._extra_info:
             info.update(env._step_info(k0))
@@ -386,7 +386,7 @@ class TargetTrackVectorEnv(VectorEnv):
             "in_contact": a["out.in_contact"][:, 0].copy(), "contact_fraction": a["out.contact_fraction"][:, 0].copy(),
             "max_normal_force": a["out.max_normal_force"][:, 0].copy(),
             "diverged": self._diverged.copy(), "force_limit_exceeded": self._force_exceeded.copy(),
-            "penalty": a["out.penalty"][:, 0].copy(),
+            "penalty": a["out.penalty"][:, 0].copy(), "remaining_cost": a["out.remaining_cost"][:, 0].copy(),
         }
         if not stepped.all():
             for value in infos.values():

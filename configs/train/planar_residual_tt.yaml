@@ -10,8 +10,8 @@
 # learning_rate 0.0003 and log_std_init -2 were chosen by
 # `tt-curves search` on 16 validation scenarios of the training distribution (results/action-spaces/search.md;
 # the planar arm reuses the PUMA's choice); gamma 0.98 (a ~1 s horizon: the time scale of the tracking errors); VecNormalize on
-# observations and rewards; reward_floor -20 (training only) so that a force-limit step (-100 or worse)
-# does not swamp the reward statistics.
+# observations and rewards. No reward_floor: an early end is charged the rest of the episode at the
+# worst-case cost rate, and a floor on the training reward would make ending early cheap again.
 name: planar_residual_tt
 env_id: TargetTrack-Planar-v0
 env_kwargs:
@@ -33,4 +33,3 @@ seed: 0
 normalize: {norm_obs: true, norm_reward: true}
 eval: {heldout: planar, eval_freq: 37500, at_start: true}
 checkpoint_freq: 37500
-reward_floor: -20.0

@@ -145,7 +145,6 @@ class TargetTrackEnv(gym.Env):
             raise ValueError(f"desired_force={opts.desired_force!r} N must be <= {self.max_desired_force:g} N: about "
                              "what the motors can push along the surface normal at the start pose")
         self.force_scale = f0 if opts.force_scale is None else opts.force_scale
-        self.divergence_penalty = opts.divergence_penalty
         self.max_joint_speed = opts.max_joint_speed
         self.action_mode = opts.action_mode
         self.adaptation_obs, self.obs_history = opts.adaptation_obs, opts.obs_history
@@ -153,7 +152,18 @@ class TargetTrackEnv(gym.Env):
         self.force_limit = FORCE_LIMIT_FACTOR * f0 if opts.force_limit is None else opts.force_limit
         if self.force_limit <= f0:
             raise ValueError(f"force_limit={opts.force_limit!r} N must exceed the desired force {f0} N")
-        self.safety_penalty = opts.safety_penalty
+        self.gravity_compensation = bool(opts.gravity_compensation)
+        # What an early end (force limit, divergence) costs: its penalty plus the time it cut off at a
+        # rate (Episode End). The defaults make every early end cost more than any finished episode.
+        #: The largest cost per second a running episode can accrue (see :meth:`_worst_cost_rate`).
+        self.worst_cost_rate = self._worst_cost_rate()
+        #: The most a finished episode can cost (``worst_cost_rate * episode_length``).
+        self.worst_episode_cost = self.worst_cost_rate * self.episode_length
+        self.termination_cost_rate = (self.worst_cost_rate if opts.termination_cost_rate is None
+                                      else float(opts.termination_cost_rate))
+        self.safety_penalty = self.worst_episode_cost if opts.safety_penalty is None else float(opts.safety_penalty)
+        self.divergence_penalty = (self.worst_episode_cost if opts.divergence_penalty is None
+                                   else float(opts.divergence_penalty))
         if not (model.actuator_ctrllimited.all() and model.nu > 0):
             raise RuntimeError("every actuator needs a ctrlrange: torque and residual actions scale with it")
         self.torque_limit = np.abs(model.actuator_ctrlrange).max(axis=1)
@@ -231,6 +241,7 @@ class TargetTrackEnv(gym.Env):
             "StepOutput", obs=z("out.obs", n_obs, np.float32), k=z("out.k", 1, np.int64), t=z("out.t", 1),
             reward=z("out.reward", 1), reward_position=z("out.reward_position", 1),
             reward_force=z("out.reward_force", 1), penalty=z("out.penalty", 1),
+            remaining_cost=z("out.remaining_cost", 1), total_remaining=z("out.total_remaining", 1),
             max_normal_force=z("out.max_normal_force", 1), contact_fraction=z("out.contact_fraction", 1),
             in_contact=z("out.in_contact", 1, np.bool_), diverged=z("out.diverged", 1, np.bool_),
             force_exceeded=z("out.force_exceeded", 1, np.bool_), ended=z("out.ended", 1, np.bool_),
@@ -260,6 +271,38 @@ class TargetTrackEnv(gym.Env):
         self._compiled_hooks = compiled
         self._step_fns = None
         self._rec: StepRecord | None = None
+
+    #: Largest distance (m) between two points the tool can reach: bounds the translation error
+    #: (set by each robot; see :meth:`_worst_cost_rate`).
+    workspace_diameter: float = math.nan
+
+    def _worst_cost_rate(self) -> float:
+        """The cost per second of the worst state a running episode can be in: the pose error at its
+        bound and the force error at twice the force limit.
+
+        * Pose: the tool and the desired point both lie in the workspace, so a translation error is at
+          most ``workspace_diameter``; a rotation error (wrapped angle or rotation vector) is at most
+          pi rad. Only position-controlled axes count (``S X_e``).
+        * Force: while the episode runs the normal force stays below ``force_limit`` (a step above it
+          ends the episode) and the desired force is below it too; twice the limit also covers
+          friction and a tilted normal (a surface edge) feeding the force axis.
+
+        With this rate, an early end at time ``t`` costs its errors so far, plus ``worst_cost_rate * (T -
+        t)`` for the time it cut off, plus its penalty (default ``worst_cost_rate * T``, the most a
+        finished episode can cost). So ending early is never cheaper than any finished episode, and
+        surviving longer still pays (tests/test_termination.py holds both against policies that end
+        early, and checks that running episodes stay within the rate)."""
+        if not math.isfinite(self.workspace_diameter) or self.workspace_diameter <= 0:
+            raise NotImplementedError(f"{type(self).__name__} must set workspace_diameter (m)")
+        rotational = [name not in ("x", "y", "z") for name in self.axis_names]
+        translation = self.workspace_diameter if any(d > 0 and not r for d, r in zip(self.delta, rotational,
+                                                                                      strict=True)) else 0.0
+        rotation = math.pi if any(d > 0 and r for d, r in zip(self.delta, rotational, strict=True)) else 0.0
+        #: The largest pose error ``||S X_e||`` a running episode may show (m and rad); beyond it the
+        #: simulation counts as diverged (the platform's legs have no stroke limit, so only this bounds it).
+        self.max_pose_error = pose = math.hypot(translation, rotation)
+        force = 2.0 * self.force_limit if (self.delta < 1).any() else 0.0
+        return self.position_weight * pose / self.position_scale + self.force_weight * force / self.force_scale
 
     # The episode's counters live in the step-output record, which both loops write.
     @property
@@ -463,6 +506,8 @@ class TargetTrackEnv(gym.Env):
         if self._law_on:
             self.law.compute_into(self._tau, self._J, self._X_e, self._V_e, self._F_e_meas, self.desired_force,
                                   self._g, self.dt_physics)
+        elif self.gravity_compensation:
+            self._tau[:] = self._g  # torque mode holds the arm at a = 0 (robosuite's convention)
         else:
             self._tau[:] = 0.0
         self._tau += self._tau_offset
@@ -526,7 +571,8 @@ class TargetTrackEnv(gym.Env):
                       dist_params=dist.params, command=self._command, terrain=self._terrain,
                       terrain_geom=self._terrain_geom, series=self._series, family_on=self._family_on,
                       contact_now=self._contact_now, force_dir=self.force_direction, dist_dir=self._dist_dir)
-        act = record("ActionState", mode=mode, law_on=bool(self._law_on), a=self._last_action,
+        act = record("ActionState", mode=mode, law_on=bool(self._law_on),
+                     gravity_compensation=bool(self.gravity_compensation), a=self._last_action,
                      log10=self._gain_log10,
                      gain_index=np.array([law.gain_names.index(g) for g in self.action_gains], dtype=np.int64),
                      nominal=np.array([self.nominal_gains[g] for g in law.gain_names]),
@@ -545,7 +591,8 @@ class TargetTrackEnv(gym.Env):
                      force_weight=self.force_weight, position_scale=self.position_scale,
                      force_scale=self.force_scale, divergence_penalty=self.divergence_penalty,
                      force_limit=self.force_limit, safety_penalty=self.safety_penalty,
-                     max_joint_speed=self.max_joint_speed)
+                     termination_cost_rate=self.termination_cost_rate,
+                     max_joint_speed=self.max_joint_speed, max_pose_error=self.max_pose_error)
         self._rec = StepRecord(mj, self._robot_record(), task, law.state, act,
                                record("SensorState", noise=self._noise, bias=self._bias), st,
                                record("EpisodeLog", **self._log), cfg, self._out,
@@ -723,6 +770,17 @@ class TargetTrackEnv(gym.Env):
                               self._g, self.dt_physics)
         return self._tau_script.copy()
 
+    def torque_action(self, tau: np.ndarray) -> np.ndarray:
+        """The ``"torque"``-mode action that makes the motors apply ``tau`` now: ``(tau - g(q)) /
+        torque_limit`` with gravity compensation (``g`` as sensed by the last :meth:`scripted_torque`
+        or physics step), ``tau / torque_limit`` without; clipped to [-1, 1]."""
+        if self._law_on:
+            raise RuntimeError("torque_action() is for action_mode='torque'")
+        tau = np.asarray(tau, dtype=float)
+        if self.gravity_compensation:
+            tau = tau - self._g
+        return np.clip(tau / self.torque_limit, -1.0, 1.0)
+
     def _expected_action(self) -> str:
         """What an action is, for error messages: its shape and what each entry drives."""
         if self.action_mode == "gains":
@@ -771,7 +829,7 @@ class TargetTrackEnv(gym.Env):
         o.k[0] = 0
         o.t[0] = d.time
         o.diverged[0] = o.force_exceeded[0] = False
-        o.total_position[0] = o.total_force[0] = o.total_penalty[0] = 0.0
+        o.total_position[0] = o.total_force[0] = o.total_penalty[0] = o.total_remaining[0] = 0.0
         self._refresh_task_state()
         adapt.adapt_reset(self._adapt_state, self._adapt_hist, self._adapt_coef, self._tool_pos,
                           self._surface_normal0)
@@ -791,7 +849,7 @@ class TargetTrackEnv(gym.Env):
         o.ended[0] = False
         info = self._info(in_contact=False, contact_fraction=0.0)
         info.update(reward_position=0.0, reward_force=0.0, max_normal_force=0.0, diverged=False,
-                    force_limit_exceeded=False)
+                    force_limit_exceeded=False, penalty=0.0, remaining_cost=0.0)
         info.update(self._step_info(0))
         info["scenario"] = dict(self.scenario)
         if self._compiled_hooks is None:
@@ -829,6 +887,7 @@ class TargetTrackEnv(gym.Env):
             "in_contact": o.in_contact.item(), "contact_fraction": o.contact_fraction.item(),
             "max_normal_force": o.max_normal_force.item(),
             "diverged": diverged, "force_limit_exceeded": exceeded, "penalty": o.penalty.item(),
+            "remaining_cost": o.remaining_cost.item(),
         }
         if self._extra_info:
             info.update(self._step_info(k0))
@@ -869,32 +928,38 @@ class TargetTrackEnv(gym.Env):
                 self._physics_step()
         if self.adaptation_obs:
             adapt.adapt_push(self._adapt_state, self._adapt_hist)
-        diverged = self._check_diverged()
+        pose_norms = masked_norms(self._log["X_e"][k0:k1], self.delta)
+        diverged = self._check_diverged() or bool(pose_norms.max(initial=0.0) > self.max_pose_error)
         fn_max = float(self._log["normal_force"][k0:k1].max(initial=0.0))
-        penalty = 0.0
+        penalty = remaining = 0.0
         if diverged:
             o.diverged[0] = True
             r_pos, r_force = 0.0, 0.0
             penalty = self.divergence_penalty
+            # This step's own errors are not counted (the state is garbage): charge from its start.
+            remaining = self.termination_cost_rate * (self.n_physics - k0) * self.dt_physics
         else:
             dt = self.dt_physics
-            e_pos = float(masked_norms(self._log["X_e"][k0:k1], self.delta).sum())
+            e_pos = float(pose_norms.sum())
             e_force = float(masked_norms(self._log["F_e"][k0:k1], self.force_mask).sum())
             r_pos = -self.position_weight * dt * e_pos / self.position_scale
             r_force = -self.force_weight * dt * e_force / self.force_scale
             if fn_max > self.force_limit:
                 o.force_exceeded[0] = True
                 penalty = self.safety_penalty
-        reward = r_pos + r_force - penalty
+                remaining = self.termination_cost_rate * (self.n_physics - k1) * self.dt_physics
+        reward = r_pos + r_force - penalty - remaining
         o.total_position[0] += r_pos
         o.total_force[0] += r_force
         o.total_penalty[0] += penalty
+        o.total_remaining[0] += remaining
         o.ended[0] = o.diverged[0] or o.force_exceeded[0] or self._k >= self.n_physics
         contact = self._log["normal_force"][k0:self._k] > 0.0
         info = self._info(in_contact=bool(contact.all()) if contact.size else False,
                           contact_fraction=float(contact.mean()) if contact.size else 0.0)
         info.update(reward_position=r_pos, reward_force=r_force, max_normal_force=fn_max,
-                    diverged=self._diverged, force_limit_exceeded=self._force_exceeded, penalty=penalty)
+                    diverged=self._diverged, force_limit_exceeded=self._force_exceeded, penalty=penalty,
+                    remaining_cost=remaining)
         info.update(self._step_info(k0))
         return self._fill_observation(), float(reward), info
 
@@ -931,7 +996,8 @@ class TargetTrackEnv(gym.Env):
         o = self._out
         out["combined_error"] = -(float(o.total_position[0]) + float(o.total_force[0]))
         out["penalty"] = float(o.total_penalty[0])
-        out["cost"] = out["combined_error"] + out["penalty"]
+        out["remaining_cost"] = float(o.total_remaining[0])
+        out["cost"] = out["combined_error"] + out["penalty"] + out["remaining_cost"]
         return out
 
     # -------------------------------------------------------------- render

@@ -188,37 +188,46 @@ def finish_step(mj, cfg, out, log, task, k0: int, k1: int) -> None:
             vmax = abs(v)
     if vmax > cfg.max_joint_speed:
         diverged = True
+    e_pos = 0.0
+    e_force = 0.0
+    for k in range(k0, k1):
+        sp = 0.0
+        sf = 0.0
+        for i in range(n):
+            xe = log.X_e[k, i] * task.delta[i]
+            fe = log.F_e[k, i] * task.force_mask[i]
+            sp += xe * xe
+            sf += fe * fe
+        ep = math.sqrt(sp)
+        if ep > cfg.max_pose_error:  # out of the workspace: nothing the env models (NaN fails this: caught above)
+            diverged = True
+        e_pos += ep
+        e_force += math.sqrt(sf)
     r_pos = 0.0
     r_force = 0.0
     penalty = 0.0
+    remaining = 0.0
     if diverged:
         out.diverged[0] = True
         penalty = cfg.divergence_penalty
+        # This step's own errors are not counted (the state is garbage): charge from its start.
+        remaining = cfg.termination_cost_rate * (cfg.n_physics - k0) * cfg.dt
     else:
-        e_pos = 0.0
-        e_force = 0.0
-        for k in range(k0, k1):
-            sp = 0.0
-            sf = 0.0
-            for i in range(n):
-                xe = log.X_e[k, i] * task.delta[i]
-                fe = log.F_e[k, i] * task.force_mask[i]
-                sp += xe * xe
-                sf += fe * fe
-            e_pos += math.sqrt(sp)
-            e_force += math.sqrt(sf)
         r_pos = -cfg.position_weight * cfg.dt * e_pos / cfg.position_scale
         r_force = -cfg.force_weight * cfg.dt * e_force / cfg.force_scale
         if fn_max > cfg.force_limit:
             out.force_exceeded[0] = True
             penalty = cfg.safety_penalty
-    out.reward[0] = r_pos + r_force - penalty
+            remaining = cfg.termination_cost_rate * (cfg.n_physics - k1) * cfg.dt
+    out.reward[0] = r_pos + r_force - penalty - remaining
     out.reward_position[0] = r_pos
     out.reward_force[0] = r_force
     out.penalty[0] = penalty
     out.total_position[0] += r_pos
     out.total_force[0] += r_force
     out.total_penalty[0] += penalty
+    out.remaining_cost[0] = remaining
+    out.total_remaining[0] += remaining
     out.max_normal_force[0] = fn_max
     m = k1 - k0
     out.contact_fraction[0] = n_contact / m if m > 0 else 0.0
@@ -256,7 +265,7 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
         surf_kind, surf_params, contact_params, dist_params = (task.surf_kind, task.surf_params, task.contact_params,
                                                                task.dist_params)
         bias, noise = sens.bias, sens.noise
-        law_on, tau_offset = act.law_on, act.tau_offset
+        law_on, grav_comp, tau_offset = act.law_on, act.gravity_compensation, act.tau_offset
         ctrl, qfrc, xipos, ctrl_lo, ctrl_hi = mj.ctrl, mj.qfrc_applied, mj.xipos, mj.ctrl_lo, mj.ctrl_hi
         tool_body, dist_body = mj.tool_body, mj.dist_body
         log_t, log_x, log_xd, log_f, log_fd = log.t, log.x, log.x_des, log.f, log.f_des
@@ -302,6 +311,9 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
                 adapt_update(ad_state, ad_coef, force_dir, F_d, F_meas, X_e, tool_pos, normal0)
             if law_on:
                 law_kernel(law, J, X_e, V_e, F_e_meas, F_d, g, dt, delta, tau)
+            elif grav_comp:
+                for j in range(nu):
+                    tau[j] = g[j]  # torque mode holds the arm at a = 0 (robosuite's convention)
             else:
                 for j in range(nu):
                     tau[j] = 0.0

@@ -55,10 +55,17 @@ class SharedOptions:
     force_weight: float = _opt(1.0, "reward weight of the force error")
     position_scale: float = _opt(0.01, "m (and rad) that count as one unit of position error")
     force_scale: float | None = _opt(None, "N that count as one unit of force error; ``None``: ``desired_force``")
-    divergence_penalty: float = _opt(100.0, "reward of the step on which the simulation diverged")
+    divergence_penalty: float | None = _opt(None, "subtracted from the reward of the step on which the simulation "
+                                                  "diverged; ``None``: ``worst_cost_rate * episode_length``")
     force_limit: float | None = _opt(None, "N of contact force that ends the episode; ``None``: 5 x "
                                            "``desired_force``")
-    safety_penalty: float = _opt(100.0, "subtracted from the reward of the step that exceeded ``force_limit``")
+    safety_penalty: float | None = _opt(None, "subtracted from the reward of the step that exceeded ``force_limit``; "
+                                              "``None``: ``worst_cost_rate * episode_length``")
+    termination_cost_rate: float | None = _opt(None, "cost per second charged for the time left when the episode "
+                                                     "ends early (force limit, divergence); ``None``: the worst-case "
+                                                     "rate ``env.unwrapped.worst_cost_rate`` (see Episode End)")
+    gravity_compensation: bool = _opt(True, '``"torque"`` mode: add the env\'s gravity torques ``g(q)`` to ``a * '
+                                            'torque_limit`` (so ``a = 0`` holds the arm); ``False``: raw torques')
     max_joint_speed: float = _opt(100.0, "rad/s (m/s) above which the simulation counts as diverged")
     render_mode: str | None = _opt(None, '``"human"`` or ``"rgb_array"``')
     adaptation_obs: bool = _opt(False, "add the ``adapt`` block (filtered force error and rate, tracking error, "
@@ -97,6 +104,11 @@ class SharedOptions:
             from tt_envs.families import family_of
 
             family_of(self.randomize)  # names the families on a bad one
+        if not _is_bool(self.gravity_compensation):
+            raise ValueError(f"gravity_compensation={self.gravity_compensation!r} must be True or False")
+        if not self.gravity_compensation and self.action_mode != "torque":
+            raise ValueError(f"gravity_compensation=False needs action_mode='torque' (got {self.action_mode!r}): the "
+                             "laws of the other modes always add g(q), as the paper's do")
         if not isinstance(self.adaptation_obs, bool):
             raise ValueError(f"adaptation_obs={self.adaptation_obs!r} must be True or False")
         if isinstance(self.obs_history, bool) or not isinstance(self.obs_history, int) or not \
@@ -110,8 +122,11 @@ class SharedOptions:
         for name in ("desired_force", "episode_length", "physics_dt", "agent_dt", "gain_decades",
                      "position_scale", "max_joint_speed"):
             positive(name, getattr(self, name))
-        for name in ("friction", "position_weight", "force_weight", "divergence_penalty", "safety_penalty"):
+        for name in ("friction", "position_weight", "force_weight"):
             positive(name, getattr(self, name), allow_zero=True)
+        for name in ("divergence_penalty", "safety_penalty", "termination_cost_rate"):
+            if getattr(self, name) is not None:
+                positive(name, getattr(self, name), allow_zero=True)
         for name in ("force_scale", "force_limit"):
             if getattr(self, name) is not None:
                 positive(name, getattr(self, name))
@@ -136,6 +151,12 @@ def positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
     if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         raise ValueError(f"{name}={value!r} must be finite and {'>= 0' if allow_zero else '> 0'}")
     return v
+
+
+def _is_bool(value: Any) -> bool:
+    import numpy as np
+
+    return isinstance(value, (bool, np.bool_))
 
 
 def _is_numpy_real(value: Any) -> bool:

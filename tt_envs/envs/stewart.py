@@ -137,8 +137,10 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     That is ``action_mode="gains"`` (the default). ``"residual"``: ``Box(-1, 1, (nu,), float32)``,
     one entry per motor (6 leg forces): the nominal law's output plus ``a * residual_scale``
     (default 0.1 x each motor's torque limit, ``env.unwrapped.residual_scale``). ``"torque"``:
-    ``a * torque_limit`` (``env.unwrapped.torque_limit``), no inner controller and no gravity
-    compensation (``baselines.policies.ScriptedPolicy`` computes HC's or TT's torques in this mode).
+    ``a * torque_limit`` (``env.unwrapped.torque_limit``) plus the gravity compensation ``g(q)`` the
+    laws use, as robosuite's joint torque controller (``a = 0`` holds the arm;
+    ``gravity_compensation=False``: the raw torques), and no inner controller
+    (``baselines.policies.ScriptedPolicy`` computes HC's or TT's torques in this mode).
     The gains, residual or torque are held for one agent step (``agent_dt``); ``agent_dt =
     episode_length`` gives one decision per episode (episode-level gain tuning).
 
@@ -170,17 +172,30 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         reward_force    = -force_weight    * sum_k dt ||(I-S) F_e(t_k)|| / force_scale
         reward = reward_position + reward_force
 
-    minus ``divergence_penalty`` or ``safety_penalty`` on a terminating step (``info["penalty"]``), so
-    the episode return is exactly minus the weighted error integral minus the penalties
-    (``episode_metrics``: ``cost = -return = combined_error + penalty``). Both terms are in ``info``;
-    ``force_scale`` stays the keyword's value whatever desired force a scenario draws.
+    A terminating step (below) also subtracts its penalty (``info["penalty"]``) and the charge for
+    the time it cut off (``info["remaining_cost"]``), so the episode return is exactly minus the
+    weighted error integral minus those (``episode_metrics``: ``cost = -return = combined_error +
+    penalty + remaining_cost``). Both reward terms are in ``info``; ``force_scale`` stays the
+    keyword's value whatever desired force a scenario draws.
 
     ## Episode End
     Truncated at ``episode_length``. Terminated if the simulation diverges (MuJoCo's bad-qacc
-    warning, a non-finite state or a joint faster than ``max_joint_speed``): the step's reward is
-    ``-divergence_penalty`` and ``info["diverged"]`` is True.
-    Also terminated when the contact normal force exceeds ``force_limit`` (default 5 x
-    ``desired_force``): the step's reward minus ``safety_penalty``, ``info["force_limit_exceeded"]``.
+    warning, a non-finite state, a joint faster than ``max_joint_speed`` or a pose error beyond
+    ``env.unwrapped.max_pose_error``): ``info["diverged"]`` is True, the step's errors are not counted
+    and its reward is minus ``divergence_penalty`` minus the remaining charge. Also terminated when
+    the contact normal force exceeds ``force_limit`` (default 5 x ``desired_force``): the step's
+    reward minus ``safety_penalty`` and the remaining charge, ``info["force_limit_exceeded"]``.
+
+    Ending early never pays. The remaining charge is ``termination_cost_rate`` (default
+    ``env.unwrapped.worst_cost_rate``) times the episode time the end cut off (from the diverged
+    step's start; after the over-force step). ``worst_cost_rate`` is the cost per second of the worst
+    state a running episode can be in: ``position_weight * max_pose_error / position_scale +
+    force_weight * 2 force_limit / force_scale``, where ``max_pose_error`` combines the workspace's
+    diameter (``env.unwrapped.workspace_diameter``) with pi rad of rotation. Both penalties default
+    to ``worst_cost_rate * episode_length`` (``env.unwrapped.worst_episode_cost``), the most a
+    finished episode can cost, so every early end costs more than any finished episode, and one
+    that comes later costs less than one that comes sooner. ``termination_cost_rate=0,
+    safety_penalty=100, divergence_penalty=100`` is the rule before version 0.2.
 
     ## Info
     As the other envs (``time``, ``x``, ``x_des``, ``f``, ``f_des``, ``selection``, ``gains``,
@@ -193,9 +208,10 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     ``[steady_from, episode end]`` (``steady_force_mean``, ``steady_force_rms_error``,
     ``steady_x_rms_error``, ``steady_x_max_error``) and, with FK, ``fk_iterations_mean``,
     ``fk_iterations_max``, ``fk_residual_max``.
-    Also ``max_normal_force`` (this step), ``force_limit_exceeded``, ``penalty``; ``scenario`` (the
-    episode's scenario parameters) from ``reset`` and at the episode's end, where
-    ``episode_metrics`` also has ``combined_error``, ``penalty``, ``cost`` and ``max_normal_force``.
+    Also ``max_normal_force`` (this step), ``force_limit_exceeded``, ``penalty``, ``remaining_cost``;
+    ``scenario`` (the episode's scenario parameters) from ``reset`` and at the episode's end, where
+    ``episode_metrics`` also has ``combined_error``, ``penalty``, ``remaining_cost``, ``cost`` and
+    ``max_normal_force``.
 
     ## Randomisation
     ``randomize=True`` draws a scenario per ``reset`` from ``self.np_random``, uniformly in the
@@ -223,6 +239,9 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     scenario_keywords = {"stiffness": "plane_stiffness", "damping": "plane_damping"}
     max_desired_force = 5000.0  # N the legs can push along z at home (the limit is 5308 N)
     axis_names = ("x", "y", "z", "rx", "ry", "rz")
+    #: The base circle's diameter (the legs' base joints lie 1 m from the centre, the platform works above
+    #: that circle): bounds the translation error (the worst-case cost rate).
+    workspace_diameter = 2.0
     shared_defaults = {"episode_length": 12.0}
     max_physics_dt = (0.002, "too coarse for the closed-chain constraints (solref 4 ms needs at least 2 steps)")
     # The camera looks down on the plane: draw the markers just above it and the force as the push
