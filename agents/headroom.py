@@ -76,6 +76,7 @@ floor, headroom, agent`` and more), ``headroom.md`` and ``headroom.png``. ``agen
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -1078,6 +1079,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=DEFAULT_OUT)
     r.add_argument("--overwrite", action="store_true", help="recompute cells already done")
     r.add_argument("--quiet", action="store_true")
+    rs = sub.add_parser("rescore", help="re-run the cells' recorded constants on their validation and held-out "
+                                        "episodes under the current cost rule (the searches are kept)")
+    rs.add_argument("--robots", nargs="+", default=None)
+    rs.add_argument("--families", nargs="+", default=None)
+    rs.add_argument("--workers", type=int, default=1, help="episode processes (default 1)")
+    rs.add_argument("--out", type=Path, default=DEFAULT_OUT)
     rep = sub.add_parser("report", help="regenerate headroom.md and headroom.png from headroom.json (no simulation)")
     rep.add_argument("--out", type=Path, default=DEFAULT_OUT)
     a = sub.add_parser("agent", help="fill a cell's agent cost from a tt-eval held-out results.json")
@@ -1125,11 +1132,92 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+#: A held-out or validation cost at or above this ended early (the old rule charged 100, the current one
+#: thousands); below it an episode finished, so its cost cannot depend on the termination rule.
+_EARLY_END_COST = 50.0
+
+
+def rescore_cell(doc: dict[str, Any], runner: Runner) -> dict[str, Any]:
+    """Re-run a cell's recorded constants (both laws) on its validation and held-out episodes under the
+    env's current cost rule, and update the numbers they feed (held-out and validation costs, the law
+    choice, best_constant). The searches are not re-run: their gains stay. Episodes that finished must
+    come out bit for bit as recorded; a cell whose law choice or oracle warm start would change is
+    refused (it needs ``tt-headroom run --overwrite``)."""
+    cell = make_cells([doc["robot"]], [doc["family"]])[0]
+    known = {f.name for f in dataclasses.fields(HeadroomSettings)}
+    raw = {k: v for k, v in doc["settings"].items() if k in known}
+    settings = HeadroomSettings(**{**raw, "laws": tuple(raw.get("laws", LAWS))})
+    laws: dict[str, LawSearch] = {}
+    changed = 0
+    for law, d in doc["laws"].items():
+        names = list(d["log10_multipliers"])
+        ls = LawSearch(law=law, gain_names=names, nominal_gains=d["nominal_gains"], gain_decades=d["gain_decades"],
+                       log10_multipliers=[d["log10_multipliers"][n] for n in names], objective=d["training_objective"],
+                       episodes=d["episodes"], episodes_all_attempts=d["episodes_all_attempts"],
+                       attempts=d["attempts"], edge=d["edge"])
+        validate_law(cell, settings, ls, runner)
+        evaluate_heldout(cell, settings, ls, runner)
+        for key, new in (("validation_costs", ls.validation_costs), ("heldout_costs", ls.heldout_costs)):
+            for i, (a, b) in enumerate(zip(d[key], new, strict=True)):
+                if a < _EARLY_END_COST and not math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12):
+                    raise ConfigError(f"{cell.name} {law}: {key}[{i}] finished at {a!r} and now costs {b!r}: "
+                                      "the episode itself changed, not the termination rule")
+                changed += a >= _EARLY_END_COST
+        laws[law] = ls
+    best = min(laws.values(), key=lambda s: float(np.mean(s.validation_costs)))
+    if best.law != doc["best_constant_law"]:
+        raise ConfigError(f"{cell.name}: the law chosen on validation scenarios changes from "
+                          f"{doc['best_constant_law']} to {best.law} under the current cost rule, and the oracles "
+                          "were tuned around the old one: re-run the cell (tt-headroom run --overwrite)")
+    for r in doc["scenarios"]:
+        if not math.isclose(best.heldout_costs[r["index"]], r["best_constant"], rel_tol=1e-9):
+            raise ConfigError(f"{cell.name}: oracle scenario {r['name']} started from a best-constant episode that "
+                              "ended early; re-run the cell (tt-headroom run --overwrite)")
+    for law, ls in laws.items():
+        doc["laws"][law].update(heldout_mean=ls.heldout_mean, heldout_std=float(np.std(ls.heldout_costs)),
+                                heldout_costs=ls.heldout_costs, heldout_penalised=ls.heldout_penalised,
+                                validation_mean=float(np.mean(ls.validation_costs)),
+                                validation_costs=ls.validation_costs)
+    doc.update(best_constant=best.heldout_mean, best_constant_std=float(np.std(best.heldout_costs)),
+               best_law_by_heldout=min(laws.values(), key=lambda s: s.heldout_mean).law)
+    doc["rescored"] = {"episodes_rerun": sum(len(ls.heldout_costs) + len(ls.validation_costs)
+                                             for ls in laws.values()),
+                       "early_ends_recharged": int(changed),
+                       "why": "the held-out and validation episodes of the recorded constants re-run under the "
+                              "current termination rule (tt-headroom rescore); the searches were not re-run"}
+    return doc
+
+
+def cmd_rescore(args: argparse.Namespace) -> int:
+    from baselines.io import atomic_write_json
+
+    if args.workers < 1:
+        raise ConfigError(f"--workers={args.workers!r} must be >= 1")
+    docs = read_cells(args.out)
+    if not docs:
+        raise ConfigError(f"--out={str(args.out)!r} has no cell files (cells/*.json)")
+    docs = [d for d in docs if (not args.robots or d["robot"] in args.robots)
+            and (not args.families or d["family"] in args.families)]
+    runner = Runner(args.workers)
+    try:
+        for doc in docs:
+            doc = rescore_cell(doc, runner)
+            atomic_write_json(cell_path(args.out, doc["robot"], doc["family"]), doc)
+            print(f"tt-headroom: {doc['robot']}-{doc['family']}: rescored, {doc['rescored']['early_ends_recharged']} "
+                  f"early ends recharged; best constant {doc['best_constant']:.4g}")
+    finally:
+        runner.close()
+    write_map(args.out)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "run":
             return cmd_run(args)
+        if args.command == "rescore":
+            return cmd_rescore(args)
         if args.command == "report":
             rows = report(args.out)
             print(f"tt-headroom: {len(rows)} cells -> {args.out / 'headroom.md'}, {args.out / 'headroom.png'}")
