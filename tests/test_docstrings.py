@@ -5,19 +5,15 @@ import re
 
 import pytest
 
+from tt_envs.envs.options import doc_sections, table_rows
 from tt_envs.registry import ROBOTS
 
 ENVS = [r.env_class() for r in ROBOTS]
 
 
 def _table(doc: str, heading: str) -> list[list[str]]:
-    section = doc.split(f"## {heading}", 1)[1].split("\n    ## ", 1)[0]
-    rows = []
-    for line in section.splitlines():
-        line = line.strip()
-        if line.startswith("|") and not line.startswith("|---"):
-            rows.append([c.strip() for c in line.strip("|").split("|")])
-    return rows[1:]  # drop the header
+    # The reader the docs site's env pages use too (docs/_ext/tt_docs.py): what passes here is what they show.
+    return table_rows(doc_sections(doc)[heading])[1:]  # drop the header
 
 
 def _literal(cell: str):
@@ -38,8 +34,6 @@ def test_arguments_table_lists_every_keyword_with_its_default(cls):
     assert own - {"self"} <= set(params)
     documented = {}
     for row in _table(cls.__doc__, "Arguments"):
-        if not row[0]:
-            continue  # continuation line
         names = [n.strip() for n in row[0].split(",")]
         defaults = [d.strip() for d in row[1].split(",")] if len(names) > 1 else [row[1]]
         for name, default in zip(names, defaults, strict=True):

@@ -165,3 +165,38 @@ def argument_rows(defaults: Mapping[str, Any] | None = None, indent: str = "    
         default = defaults.get(f.name, f.default if f.default is not MISSING else None)
         rows.append(f"{indent}| {f.name} | {f.metadata['shown'] or _shown(default)} | {f.metadata['doc']} |")
     return "\n".join(rows) + "\n"
+
+
+# The env docstrings' ``## Heading`` sections and Markdown tables, read back: tests/test_docstrings.py
+# holds the tables equal to the code, and the docs site (docs/_ext/tt_docs.py) builds each env's page
+# from them, so the page, the docstring and the code have one source.
+def doc_sections(doc: str) -> dict[str, str]:
+    """An env docstring split at its ``## Heading`` lines, dedented: ``{"": intro, "Action Space": ...}``
+    in the docstring's order (each text without its heading line)."""
+    import inspect
+
+    sections: dict[str, list[str]] = {"": []}
+    current = ""
+    for line in inspect.cleandoc(doc or "").splitlines():
+        if line.startswith("## "):
+            current = line[3:].strip()
+            sections[current] = []
+        else:
+            sections[current].append(line)
+    return {name: "\n".join(lines).strip("\n") for name, lines in sections.items()}
+
+
+def table_rows(text: str) -> list[list[str]]:
+    """The rows of the Markdown table in ``text``, header first, cells stripped. A row whose first cell
+    is empty continues the row above (a long meaning wrapped over two lines) and is merged into it."""
+    rows: list[list[str]] = []
+    for line in text.splitlines():
+        line = line.strip()
+        if not line.startswith("|") or line.startswith("|---"):
+            continue
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if rows and not cells[0]:
+            rows[-1] = [" ".join(p for p in (a, b) if p) for a, b in zip(rows[-1], cells, strict=True)]
+        else:
+            rows.append(cells)
+    return rows
