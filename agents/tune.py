@@ -18,7 +18,7 @@ numbers: trials compare on equal terms, the search can settle); ``fresh`` gives 
 Writes the gains YAML (``load_gains`` reads it; ``tt-eval --gains`` uses it) atomically, and the
 trial history as JSON beside it (``FILE.trials.json``).
 
-Scale-out (README: Scale out; ``agents/storage.py``): with ``--storage URL --study-name NAME`` the search
+Scale-out (docs/guides/scale-out.md; ``agents/storage.py``): with ``--storage URL --study-name NAME`` the search
 is a shared Optuna study that every ``tt-tune`` given the same two joins, on any machine, until the
 study holds the budget's number of COMPLETE trials; ``--study-workers N`` starts N such workers here
 (each runs whole trials; ``--workers`` are the episode processes inside one trial):
@@ -438,7 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override env keywords")
     p.add_argument("--out", type=Path, default=None, help="gains YAML (default: runs/tuned/ROBOT.yaml)")
     p.add_argument("--quiet", action="store_true")
-    s = p.add_argument_group("shared study (scale-out; see the README's Scale out)")
+    s = p.add_argument_group("shared study (scale-out; see docs/guides/scale-out.md)")
     s.add_argument("--storage", default=None, metavar="URL",
                    help="postgresql://USER@HOST:PORT/DB (many hosts) or journal:PATH (one host): every tt-tune "
                         "given the same --storage and --study-name joins one study and its budget")

@@ -51,7 +51,7 @@ POLICY_KEYS = ("action_mode", "agent_dt", "controller", "gains", "gain_decades",
 #: Held-out keywords that define the cost; a gains file tuned under other values is flagged.
 COST_KEYS = ("episode_length", "position_weight", "force_weight", "position_scale", "force_scale",
              "force_limit", "safety_penalty", "divergence_penalty")
-#: |cost - episode_metrics cost| allowed (relative to max(1, |cost|)): summation order only.
+#: ``|cost - episode_metrics cost|`` allowed (relative to ``max(1, |cost|)``): summation order only.
 COST_TOLERANCE = 1e-9
 
 

@@ -35,12 +35,13 @@ SELECTIONS = {
 #: Nominal gains. The paper gives none for its planar arm; ours follow one rule for both laws: the
 #: dominant position mode at the start pose gets zeta ~ 0.65, and the force loop is shared, as in the
 #: paper (Kp_TT = Kp_HC c1 = 5, Ki_TT = Ki_HC c2 = 20).
+#:
 #: * TT: task inertia along y is 2.7 kg, so c1 = 2000 N/m gives 27 rad/s and c2 = 100 N s/m zeta 0.67.
 #:   kd = 0.01 on dF_e/dt acts in contact like kd * wall_stiffness = 100 N s/m of damping along x.
 #: * HC: Kp = 500 N m/rad on the shoulder (1.1 kg m^2 with rotor) gives 21 rad/s, Kd = 30 zeta 0.64.
 #:   The scalar Kd is bounded by the light wrist (Kd dt / 0.024 kg m^2 < 2, so Kd < 47). Kp = 1000
 #:   halves HC's position error but lets its joint-space position loop nearly lift the hand off the
-#:   wall at the stroke's turns (min F_n 0.2 N): see scripts/planar_gain_scan.py and the README.
+#:   wall at the stroke's turns (min F_n 0.2 N): see scripts/planar_gain_scan.py and docs/guides/tune.md.
 NOMINAL_GAINS: dict[str, dict[str, float]] = {
     "hybrid": {"kp": 500.0, "ki": 100.0, "kd": 30.0, "c1": 0.01, "c2": 0.2},
     "target_tracking": {"kp": 5.0, "ki": 20.0, "kd": 0.01, "c1": 2000.0, "c2": 100.0},

@@ -214,7 +214,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     | trajectory_amplitude | 0.2 | m (A); 0 holds x at 0 |
     | trajectory_period | 8.0 | s (T); the paper's ``pi t / 4`` |
     | plane_stiffness | 100.0 | N/m, the paper's law |
-    | plane_damping | 5.0 | N s/m, see the README: the paper's law has none, but then nothing damps z |
+    | plane_damping | 5.0 | N s/m, see the env's docs page: the paper's law has none, but then nothing damps z |
     | fk_tolerance | 1e-12 | m, FK stops when every leg-length residual is below it |
     | fk_max_iterations | 20 | Newton iterations per FK solve at most |
     | steady_from | 2.0 | s, start of the steady-state window of the episode metrics |

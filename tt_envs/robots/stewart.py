@@ -85,7 +85,9 @@ def euler_xyz_into(R: np.ndarray, out: np.ndarray) -> None:
 
 
 def euler_rate_matrix(angles, out: np.ndarray | None = None) -> np.ndarray:
-    """The appendix's ``B`` (``omega = B d(a, b, c)/dt``; the paper's theta = a, phi = b)::
+    """The appendix's ``B`` (``omega = B d(a, b, c)/dt``; the paper's theta = a, phi = b).
+
+    ::
 
         B = [[1, 0,       sin b        ],
              [0, cos a,  -sin a cos b  ],

@@ -1,7 +1,7 @@
 """Surfaces and the penalty contact law (docs/design.md, Contact model).
 
 A surface is described in world coordinates by a signed penetration function ``phi(p)`` (positive
-inside the material) along an inward normal ``n``: the direction the tool pushes. The contact law is
+inside the material) along an inward normal ``n``: the direction the tool pushes. The contact law is::
 
     F_n = max(0, k * depth + b * depth_rate)   while depth > 0, else 0  (never pulls)
     F_t = mu * F_n * v_t / sqrt(|v_t|^2 + v_eps^2)                       (smoothed Coulomb)
