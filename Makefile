@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test eval lint clean postgres
+.PHONY: setup test eval lint docs clean postgres
 
 setup: $(STAMP) postgres
 
@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
 	$(PY) -m pip install "torch==2.13.0"
-	$(PY) -m pip install -e ".[train,dev,video]"
+	$(PY) -m pip install -e ".[train,dev,video,docs]"
 	touch $(STAMP)
 
 # The scale-out tests start a throw-away PostgreSQL server (tests/pgserver.py): install the Debian package
@@ -27,7 +27,14 @@ postgres:
 test: $(STAMP) postgres
 	$(PY) -m ruff check .
 	$(PY) -m pytest
+	$(MAKE) --no-print-directory docs
 	$(MAKE) --no-print-directory wheel-check
+
+# The docs site (docs/, Sphinx + furo + MyST) into docs/_build/html, warnings as errors. -E re-reads every
+# page: an incremental build would not repeat a warning from a page it did not re-read, and pass.
+# The env pages are written from the env classes at the start (docs/_ext/tt_docs.py); 20-30 s here.
+docs: $(STAMP)
+	$(PY) -m sphinx -E -W --keep-going -q -b html docs docs/_build/html
 
 # The wheel, installed into a fresh virtualenv outside the repository (base dependencies only), runs
 # tt-eval --suite puma and loads the held-out sets from there (scripts/check_wheel.sh; 60-80 s).
@@ -57,4 +64,4 @@ lint: $(STAMP)
 	$(PY) -m ruff check .
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info docs/_build docs/_autosummary docs/envs/TargetTrack-*.md
