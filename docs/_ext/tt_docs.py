@@ -146,6 +146,7 @@ def _allowed_from_message(name: str, message: str) -> str | None:
         return None
     msg = re.sub(r"^is not allowed[:;]\s*", "", msg)
     msg = re.sub(r"^(must be|choose)\s+", "", msg)
+    msg = re.sub(r"^(?:is )?(.+?); use (.+)$", r"\2 (beyond: \1)", msg)  # "is too coarse ...; use <= 0.005 s"
     msg = re.sub(r"^is ", "not ", msg)  # "is shorter than one physics step": what a value must not be
     msg = re.sub(r"(\[[^\]]*\])", r"`\1`", msg)  # the choices, as the code lists them
     return msg.replace("|", "\\|")
