@@ -59,6 +59,8 @@ eval: $(STAMP)
 	@# scripts/train_action_spaces.sh) beside the committed baselines: table, JSON, figure, no simulation.
 	$(VENV)/bin/tt-curves report --runs models/action-spaces --baselines results/action-spaces/baselines.json \
 		--out results/action-spaces
+	@# The study tables of docs/guides/studies.md, from the results just written (a test holds them equal).
+	$(PY) scripts/fill_studies.py
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -5,9 +5,10 @@ the map's ``agent`` column.
 
 For each run (a ``tt-train`` run of ``configs/train/ROBOT_FAMILY_schedule.yaml``, one seed each): the
 final model on every scenario of the cell's held-out set (``agents.heldout.evaluate_heldout``, the
-seeding ``tt-eval`` uses). Against the best constant's cost on the same episodes (the cell's
-``laws[LAW].heldout_costs``; the config's ``a = 0`` is that constant, which this script re-checks on the
-first scenarios): the mean cost with a 95 % bootstrap interval over scenarios and seeds (10 000
+seeding ``tt-eval`` uses). Against the best constant's cost on the same episodes (the config's ``a =
+0``, checked equal to the cell's ``laws[LAW].heldout_costs``; where the map has been re-tuned since the
+config was written, the map's current constant, run at the agent's ``agent_dt``): the mean cost
+with a 95 % bootstrap interval over scenarios and seeds (10 000
 resamples of the scenario x seed table), the mean relative improvement with its interval, and
 per-scenario wins. A figure of the median scenario (by the agent's improvement): the scheduled gains
 against time beside the scenario's state at the tool (the feature of the family, or the pose) and the
@@ -28,6 +29,8 @@ import numpy as np
 from agents.stats import bootstrap
 
 ROOT = Path(__file__).resolve().parents[1]
+#: A held-out cost at or above this is an early end (its penalty alone is thousands); below, a finished episode.
+EARLY_END_COST = 50.0
 
 
 def trace(policy, env_id: str, env_kwargs: dict, scenario: dict, seed: int) -> dict[str, np.ndarray]:
@@ -111,17 +114,28 @@ def main() -> None:
     def env_kwargs(policy) -> dict:
         return heldout_env_kwargs(policy.env_id, policy.config["env_kwargs"], hs.env_kwargs)
 
-    # The baseline: the config's zero action, i.e. the cell's best constant as the config writes its gains
-    # (6 significant digits), on the same held-out episodes; it must match the cell's costs.
-    zero = evaluate_heldout(None, policies[0].env_id, env_kwargs(policies[0]), hs.scenarios)
-    const = np.array([r["cost"] for r in zero["per_scenario"]])
+    # The agent's centre: the config's zero action, the cell's best constant as the config writes its gains
+    # (6 significant digits), on the same held-out episodes (the agent's own agent_dt and seeding).
+    kw0 = env_kwargs(policies[0])
+    zero = evaluate_heldout(None, policies[0].env_id, kw0, hs.scenarios)
+    centre = np.array([r["cost"] for r in zero["per_scenario"]])
     # An episode that ends at the force limit ends with its agent step: at 50 ms steps sooner than in the
-    # map's one-step-per-episode runs, so its error integral is shorter; those are compared on the penalty.
-    clean = (cell_const < 50.0) & (const < 50.0)
-    zero_diff = float(np.abs(const - cell_const)[clean].max())
-    if zero_diff > 1e-3 * max(1.0, float(cell_const[clean].max())) or not np.array_equal(cell_const >= 50.0,
-                                                                                        const >= 50.0):
-        raise SystemExit(f"the config's zero action is not the cell's best constant: {const} vs {cell_const}")
+    # map's one-step-per-episode runs, so its cost differs; those are compared on whether they ended early.
+    clean = (cell_const < EARLY_END_COST) & (centre < EARLY_END_COST)
+    zero_diff = float(np.abs(centre - cell_const)[clean].max())
+    centre_is_cell = (zero_diff <= 1e-3 * max(1.0, float(cell_const[clean].max()))
+                      and np.array_equal(cell_const >= EARLY_END_COST, centre >= EARLY_END_COST)
+                      and kw0.get("controller") == law)
+    if centre_is_cell:
+        const = centre
+    else:
+        # The map was re-tuned after the agent's config was written from it (a cost rule changed): the
+        # agent is compared with the map's current constant, run the way the agent runs (its agent_dt).
+        kw = {**kw0, "controller": law, "gains": cell["laws"][law]["gains"]}
+        const = np.array([r["cost"] for r in evaluate_heldout(None, policies[0].env_id, kw, hs.scenarios)
+                          ["per_scenario"]])
+        print(f"{args.cell}: the agent's centre ({kw0.get('controller')}, its config's gains) is not the map's "
+              f"best constant now ({law}); comparing with the map's constant", flush=True)
     names = [s["name"] for s in hs.scenarios]
     seeds, table, per_run = [], [], []
     for run, policy in zip(args.runs, policies, strict=True):
@@ -150,6 +164,8 @@ def main() -> None:
         "headroom": cell["headroom"], "oracle_schedule": cell["oracle_schedule"],
         "wins_per_seed": [r["wins"] for r in per_run], "n_scenarios": len(names),
         "cell_best_constant": float(cell_const.mean()), "zero_action_max_abs_diff_to_cell": zero_diff,
+        "centre_is_cell_constant": bool(centre_is_cell), "centre_law": kw0.get("controller"),
+        "centre_costs": centre.tolist(), "centre_mean": float(centre.mean()),
         "runs": per_run,
     }
     dest = args.map / "agents"
@@ -159,6 +175,9 @@ def main() -> None:
              f"Held-out set {heldout_name(robot, family)} ({len(names)} scenarios), seeds {seeds}. Cost = -return.", "",
              "| | mean cost | 95 % interval | vs best constant | wins |", "|---|---|---|---|---|",
              f"| best constant | {const.mean():.4f} | | | |",
+             *([] if centre_is_cell else [
+                 f"| the agent's centre ({kw0.get('controller')}, the map's constant before it was re-tuned) | "
+                 f"{centre.mean():.4f} | | {100 * (centre.mean() - const.mean()) / const.mean():+.1f} % | |"]),
              f"| agent (all seeds) | {table.mean():.4f} | [{lo:.4f}, {hi:.4f}] | {100 * rel.mean():+.1f} % "
              f"[{100 * rlo:+.1f}, {100 * rhi:+.1f}] | {sum(out['wins_per_seed'])}/{table.size} |"]
     for r in per_run:

@@ -170,3 +170,15 @@ def test_pyproject_reads_the_version_from_the_package():
     pyproject = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
     assert "version" not in pyproject["project"] and "version" in pyproject["project"]["dynamic"]
     assert pyproject["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "tt_envs.__version__"}
+
+
+def test_the_studies_page_tables_are_the_committed_results():
+    """docs/guides/studies.md's map, agents and action-space tables are what scripts/fill_studies.py makes
+    from results/ (make eval rewrites them), so the page cannot drift from the results."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "fill_studies.py"
+    spec = importlib.util.spec_from_file_location("fill_studies", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--check"]) == 0

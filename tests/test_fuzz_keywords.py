@@ -21,6 +21,7 @@ VALID: dict[str, set[str]] = {
     "action_mode": set(), "inner_loop": set(), "render_mode": set(),
     # flags and mappings
     "gravity": {"bool"}, "randomize": {"bool"}, "gains": set(), "adaptation_obs": {"bool"},
+    "gravity_compensation": {"bool"},  # True is the default; False needs action_mode="torque"
     "obs_history": set(),  # a count of agent steps, and it needs adaptation_obs=True
     # numbers with an upper bound (physics, workspace, memory)
     "desired_force": set(), "friction": set(), "trajectory_amplitude": set(), "trajectory_period": set(),
@@ -34,6 +35,7 @@ VALID: dict[str, set[str]] = {
     "hold_after": {"huge"}, "agent_dt": {"huge"},  # agent_dt >= episode_length: one decision per episode
     "position_weight": {"huge"}, "force_weight": {"huge"}, "position_scale": {"huge"}, "force_scale": {"huge"},
     "divergence_penalty": {"huge"}, "force_limit": {"huge"}, "safety_penalty": {"huge"},
+    "termination_cost_rate": {"huge"},
     "max_joint_speed": {"huge"}, "gain_rate_limit": {"huge"},
 }
 

@@ -169,6 +169,8 @@ def test_agent_fills_the_map(cell_dir, tmp_path, monkeypatch, capsys):
     (["--gain-decades", "0"], "--gain-decades=0.0 must be"),
     (["--coarse-fraction", "1"], "--coarse-fraction=1.0 must be in (0, 1)"),
     (["--env-kwargs", "controller=hybrid"], "set by tt-headroom itself"),
+    (["--env-kwargs", "termination_cost_rate=-1"], "termination_cost_rate=-1 must be finite and >= 0"),
+    (["--env-kwargs", "gravity_compensation=false"], "gravity_compensation=False needs action_mode='torque'"),
 ])
 def test_bad_inputs_exit_2_before_any_episode(extra, words, tmp_path, monkeypatch, capsys):
     _no_simulation(monkeypatch)
@@ -183,6 +185,40 @@ def test_unwritable_out_dir_exits_2(tmp_path, monkeypatch, capsys):
     blocker.write_text("x")
     assert hr.main(["run", *TINY, "--out", str(blocker / "sub")]) == 2
     assert "is not a writable folder" in capsys.readouterr().err
+
+
+def test_rescore_reruns_the_recorded_constants_under_the_current_rule(cell_dir, tmp_path):
+    """Finished episodes come out bit for bit; an episode recorded as ended early is charged the current
+    rule; a law choice the rule would flip is refused (the oracles were tuned around the old one)."""
+    out = tmp_path / "map"
+    shutil.copytree(cell_dir, out)
+    path = out / "cells" / "planar-stationary.json"
+    before = json.loads(path.read_text())
+    assert hr.main(["rescore", "--out", str(out)]) == 0
+    after = json.loads(path.read_text())
+    for law, d in before["laws"].items():
+        assert after["laws"][law]["heldout_costs"] == d["heldout_costs"]
+        assert after["laws"][law]["validation_costs"] == d["validation_costs"]
+    assert after["best_constant"] == before["best_constant"] and after["rescored"]["episodes_rerun"] > 0
+    # A recorded early end (as the old rule charged it) is recharged at the current rule's cost.
+    doc = json.loads(path.read_text())
+    law = doc["best_constant_law"]
+    costs = doc["laws"][law]["heldout_costs"]
+    i = len(costs) - 1  # not an oracle scenario (those must not change)
+    real, costs[i] = costs[i], 100.0 + costs[i]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(hr.ConfigError, match="finished at|episode itself changed"):
+        hr.rescore_cell(json.loads(path.read_text()) | {"laws": {law: {**doc["laws"][law],
+                                                                       "heldout_costs": [1.0] * len(costs)}}},
+                        hr.Runner(1))
+    assert hr.main(["rescore", "--out", str(out)]) == 0
+    assert json.loads(path.read_text())["laws"][law]["heldout_costs"][i] == real
+    # The other law made the validation winner on paper: a flip under the current rule is refused.
+    doc = json.loads(path.read_text())
+    other = next(x for x in doc["laws"] if x != law)
+    doc["best_constant_law"] = other
+    path.write_text(json.dumps(doc))
+    assert hr.main(["rescore", "--out", str(out)]) == 2
 
 
 # ------------------------------------------------------------------ the search pieces, without the env
@@ -252,7 +288,10 @@ SCHEDULE_CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs" / "tr
 @pytest.mark.parametrize("cfg_path", SCHEDULE_CONFIGS, ids=lambda p: p.stem)
 def test_schedule_config_zero_action_is_its_cells_best_constant(cfg_path):
     """A scheduling agent's a = 0 is the committed map's best constant (its gains, its law), on the
-    same held-out episode: the agent can only add a schedule around the baseline it is compared with."""
+    same held-out episode: the agent can only add a schedule around the baseline it is compared with.
+    Where the map was re-tuned after the config was written (results/headroom/agents/CELL.json says
+    so), a = 0 is the centre that evaluation recorded, and the evaluation compared the agent with the
+    map's current constant instead."""
     from agents.config import load_config
     from agents.envs import heldout_env_kwargs
     from tt_envs.scenarios import heldout_name, load_heldout
@@ -262,7 +301,14 @@ def test_schedule_config_zero_action_is_its_cells_best_constant(cfg_path):
     cell = json.loads((Path(__file__).resolve().parents[1] / "results" / "headroom" / "cells" /
                        f"{robot}-{family}.json").read_text())
     law = cell["best_constant_law"]
-    assert cfg["env_kwargs"]["controller"] == law
+    evaluation = Path(__file__).resolve().parents[1] / "results" / "headroom" / "agents" / f"{robot}-{family}.json"
+    record = json.loads(evaluation.read_text())
+    if record.get("centre_is_cell_constant", True):
+        assert cfg["env_kwargs"]["controller"] == law
+        expected = cell["laws"][law]["heldout_costs"][0]
+    else:
+        assert record["law"] == law and record["centre_law"] == cfg["env_kwargs"]["controller"]
+        expected = record["centre_costs"][0]
     hs = load_heldout(heldout_name(robot, family))
     env = gym.make(cfg["env_id"], **heldout_env_kwargs(cfg["env_id"], cfg["env_kwargs"], hs.env_kwargs))
     env.reset(seed=0, options=hs.options(0))
@@ -272,4 +318,4 @@ def test_schedule_config_zero_action_is_its_cells_best_constant(cfg_path):
         total += r
         if term or trunc:
             break
-    assert -total == pytest.approx(cell["laws"][law]["heldout_costs"][0], rel=1e-4)
+    assert -total == pytest.approx(expected, rel=1e-4)

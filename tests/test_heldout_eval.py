@@ -77,7 +77,8 @@ def test_heldout_run_writes_outputs_and_costs_check_out(tmp_path, heldout_file, 
     assert set(rows) == {(s["name"], m) for s in SCENARIOS for m in ("paper_hc", "paper_tt", "tuned")}
     for r in rows.values():
         assert r["cost"] == -r["return"] and r["cost"] == pytest.approx(r["metrics_cost"], rel=1e-9, abs=1e-12)
-        assert r["cost_matches_metrics"] and r["cost"] == pytest.approx(r["combined_error"] + r["penalty"])
+        assert r["cost_matches_metrics"] and r["cost"] == pytest.approx(r["combined_error"] + r["penalty"]
+                                                                         + r["remaining_cost"])
         assert r["sim_time"] == pytest.approx(EPISODE) and not r["diverged"] and not r["force_limit_exceeded"]
         for key in ("position_sum", "force_sum", "force_sum_x", "position_sum_z", "max_normal_force",
                     "wall_time_s", "scenario_params", "scenario_resolved"):

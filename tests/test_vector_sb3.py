@@ -52,8 +52,9 @@ def test_batched_vec_env_equals_dummy(action_mode):
             assert_same(info, info_r)
     assert dones >= n  # episodes of 5 steps: every env ended and was reset inside the run
     assert ours.get_attr("n_physics") == ref.get_attr("n_physics")
+    default = ours.get_attr("safety_penalty")[0]
     ours.set_attr("safety_penalty", 50.0, indices=[1])
-    assert ours.get_attr("safety_penalty") == [100.0, 50.0, 100.0]
+    assert ours.get_attr("safety_penalty") == [default, 50.0, default]
     assert ours.env_method("episode_metrics", indices=0)[0]["cost"] == ref.env_method("episode_metrics",
                                                                                        indices=0)[0]["cost"]
     assert ours.env_is_wrapped(VecMonitor) == [False] * n
