@@ -215,7 +215,8 @@ def run_task(task: EpisodeTask) -> EpisodeResult:
             break
     metrics = info.get("episode_metrics", {})
     cost = float(metrics.get("cost", -total))
-    return EpisodeResult(cost if math.isfinite(cost) else 1e12, bool(metrics.get("penalty", 0.0) > 0.0))
+    ended_early = bool(metrics.get("diverged", 0.0) or metrics.get("force_limit_exceeded", 0.0))
+    return EpisodeResult(cost if math.isfinite(cost) else 1e12, ended_early)
 
 
 class Runner:
@@ -466,6 +467,7 @@ def validate_law(cell: Cell, settings: HeadroomSettings, ls: Any, runner: Any) -
     res = runner.run([EpisodeTask(cell.env_id, key, "constant", tuple(ls.log10_multipliers), s)
                       for s in validation_seeds(cell, settings)])
     ls.validation_costs = [r.cost for r in res]
+    ls.validation_early = [r.penalised for r in res]
 
 
 def _base_kwargs(cell: Cell, settings: HeadroomSettings, law: str, decades: float) -> dict[str, Any]:
@@ -518,6 +520,8 @@ class LawSearch:
     heldout_costs: list[float] = field(default_factory=list)
     validation_costs: list[float] = field(default_factory=list)
     heldout_penalised: int = 0
+    heldout_early: list[bool] = field(default_factory=list)  # per episode: ended at the force limit or diverged
+    validation_early: list[bool] = field(default_factory=list)
 
     @property
     def gains(self) -> dict[str, float]:
@@ -642,6 +646,7 @@ def evaluate_heldout(cell: Cell, settings: HeadroomSettings, ls: LawSearch, runn
                          _scenario_items(cell, i)) for i in range(len(cell.heldout.scenarios))]
     res = runner.run(tasks)
     ls.heldout_costs = [r.cost for r in res]
+    ls.heldout_early = [r.penalised for r in res]
     ls.heldout_penalised = sum(r.penalised for r in res)
 
 
@@ -788,6 +793,7 @@ def run_cell(cell: Cell, settings: HeadroomSettings, runner: Runner, *, quiet: b
         law_docs[law] = {
             "heldout_mean": ls.heldout_mean, "heldout_std": float(np.std(ls.heldout_costs)),
             "heldout_costs": ls.heldout_costs, "heldout_penalised": ls.heldout_penalised,
+            "heldout_ended_early": ls.heldout_early, "validation_ended_early": ls.validation_early,
             "training_objective": ls.objective, "validation_mean": float(np.mean(ls.validation_costs)),
             "validation_costs": ls.validation_costs, "gains": ls.gains, "log10_multipliers": dict(
                 zip(ls.gain_names, ls.log10_multipliers, strict=True)), "nominal_gains": ls.nominal_gains,
@@ -1006,17 +1012,19 @@ def _env_overrides(items: Iterable[str]) -> dict[str, Any]:
 
 
 def _check_env_kwargs(cells: Sequence[Cell], settings: HeadroomSettings) -> None:
-    """Every cell's env built once with ``--env-kwargs`` (cheap: nothing runs), so that a bad keyword
-    is refused before the first episode, naming it."""
+    """Every cell's env built once per law with the keywords its episodes use (the held-out set's,
+    ``--env-kwargs``, tt-headroom's own; cheap: nothing runs), so that a bad keyword is refused before
+    the first episode, naming it."""
     import gymnasium as gym
 
     import tt_envs  # noqa: F401
 
-    for env_id in dict.fromkeys(c.env_id for c in cells):
-        try:
-            gym.make(env_id, **settings.env_kwargs).close()
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"--env-kwargs rejected by {env_id}: {exc}") from None
+    for cell in cells:
+        for law in settings.laws:
+            try:
+                gym.make(cell.env_id, **_base_kwargs(cell, settings, law, settings.gain_decades)).close()
+            except (TypeError, ValueError) as exc:
+                raise ConfigError(f"--env-kwargs rejected by {cell.env_id}: {exc}") from None
 
 
 def settings_from_args(args: argparse.Namespace) -> HeadroomSettings:
@@ -1132,11 +1140,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-#: A held-out or validation cost at or above this ended early (the old rule charged 100, the current one
-#: thousands); below it an episode finished, so its cost cannot depend on the termination rule.
-_EARLY_END_COST = 50.0
-
-
 def rescore_cell(doc: dict[str, Any], runner: Runner) -> dict[str, Any]:
     """Re-run a cell's recorded constants (both laws) on its validation and held-out episodes under the
     env's current cost rule, and update the numbers they feed (held-out and validation costs, the law
@@ -1157,12 +1160,15 @@ def rescore_cell(doc: dict[str, Any], runner: Runner) -> dict[str, Any]:
                        attempts=d["attempts"], edge=d["edge"])
         validate_law(cell, settings, ls, runner)
         evaluate_heldout(cell, settings, ls, runner)
-        for key, new in (("validation_costs", ls.validation_costs), ("heldout_costs", ls.heldout_costs)):
-            for i, (a, b) in enumerate(zip(d[key], new, strict=True)):
-                if a < _EARLY_END_COST and not math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12):
-                    raise ConfigError(f"{cell.name} {law}: {key}[{i}] finished at {a!r} and now costs {b!r}: "
+        for key, new, early in (("validation_costs", ls.validation_costs, ls.validation_early),
+                                ("heldout_costs", ls.heldout_costs, ls.heldout_early)):
+            for i, (a, b, e) in enumerate(zip(d[key], new, early, strict=True)):
+                # An episode that finishes now must cost what was recorded (to summation order: the same
+                # simulation); an early end is charged what the current rule charges.
+                if not e and not math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12):
+                    raise ConfigError(f"{cell.name} {law}: {key}[{i}] finishes at {b!r} but was recorded as {a!r}: "
                                       "the episode itself changed, not the termination rule")
-                changed += a >= _EARLY_END_COST
+                changed += e
         laws[law] = ls
     best = min(laws.values(), key=lambda s: float(np.mean(s.validation_costs)))
     if best.law != doc["best_constant_law"]:
@@ -1176,6 +1182,7 @@ def rescore_cell(doc: dict[str, Any], runner: Runner) -> dict[str, Any]:
     for law, ls in laws.items():
         doc["laws"][law].update(heldout_mean=ls.heldout_mean, heldout_std=float(np.std(ls.heldout_costs)),
                                 heldout_costs=ls.heldout_costs, heldout_penalised=ls.heldout_penalised,
+                                heldout_ended_early=ls.heldout_early, validation_ended_early=ls.validation_early,
                                 validation_mean=float(np.mean(ls.validation_costs)),
                                 validation_costs=ls.validation_costs)
     doc.update(best_constant=best.heldout_mean, best_constant_std=float(np.std(best.heldout_costs)),

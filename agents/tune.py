@@ -8,7 +8,8 @@ The search space is the env's ``action_gains`` as log10 multipliers ``m`` in
 ``[-gain_decades, +gain_decades]`` around the nominal (paper) gains, ``K = K0 * 10**m``: the same set
 a ``"gains"``-mode agent reaches with a constant action ``a = m / gain_decades``, which is how each
 trial runs (``agent_dt = episode_length``: one decision per episode). A trial's objective is the mean
-``cost`` (= -return: combined normalised error plus penalties) over ``M`` episodes on randomised
+``cost`` (= -return: combined normalised error plus, for an early end, its penalty and remaining
+cost) over ``M`` episodes on randomised
 *training* scenarios (``randomize`` from the config; seeds drawn from ``--seed``, never the held-out
 set). ``--scenarios fixed`` (default) gives every trial the same ``M`` scenarios (common random
 numbers: trials compare on equal terms, the search can settle); ``fresh`` gives each trial new ones

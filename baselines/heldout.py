@@ -16,8 +16,9 @@ methods differ only in env keywords and policy:
 * ``trained`` (``--policy``): the training env keywords (action mode, agent step, controller, ...)
   with the held-out set's keywords over them, except those that define how the policy acts.
 
-The cost of an episode is minus its return (``combined_error + penalty``: the weighted, normalised
-error integral plus the safety and divergence penalties); the env's own ``episode_metrics["cost"]``
+The cost of an episode is minus its return (``combined_error + penalty + remaining_cost``: the
+weighted, normalised error integral plus, for an early end, its penalty and the charge for the time it
+cut off); the env's own ``episode_metrics["cost"]``
 is recorded beside it and checked equal. Costs are comparable across methods because every method
 runs under the held-out set's reward keywords.
 """

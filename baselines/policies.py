@@ -35,7 +35,8 @@ class ScriptedPolicy:
     * ``"torque"`` mode: the law's torques computed from the env's current state
       (:meth:`TargetTrackEnv.scripted_torque`) as the action that applies them
       (:meth:`TargetTrackEnv.torque_action`: less the env's gravity compensation, divided by the
-      torque limit). Acting every physics
+      torque limit; the law's torque is reproduced while it lies within ``g(q) +- torque_limit``, as the
+      nominal laws' torques do). Acting every physics
       step (``agent_dt = physics_dt``) this reproduces the inner controller of the other modes; with a
       longer agent step the torque is held (zero-order hold), as any torque policy's is.
 

@@ -122,8 +122,8 @@ def main() -> None:
     # An episode that ends at the force limit ends with its agent step: at 50 ms steps sooner than in the
     # map's one-step-per-episode runs, so its cost differs; those are compared on whether they ended early.
     clean = (cell_const < EARLY_END_COST) & (centre < EARLY_END_COST)
-    zero_diff = float(np.abs(centre - cell_const)[clean].max())
-    centre_is_cell = (zero_diff <= 1e-3 * max(1.0, float(cell_const[clean].max()))
+    zero_diff = float(np.abs(centre - cell_const)[clean].max(initial=0.0))
+    centre_is_cell = (zero_diff <= 1e-3 * max(1.0, float(cell_const[clean].max(initial=0.0)))
                       and np.array_equal(cell_const >= EARLY_END_COST, centre >= EARLY_END_COST)
                       and kw0.get("controller") == law)
     if centre_is_cell:

@@ -188,8 +188,9 @@ def test_unwritable_out_dir_exits_2(tmp_path, monkeypatch, capsys):
 
 
 def test_rescore_reruns_the_recorded_constants_under_the_current_rule(cell_dir, tmp_path):
-    """Finished episodes come out bit for bit; an episode recorded as ended early is charged the current
-    rule; a law choice the rule would flip is refused (the oracles were tuned around the old one)."""
+    """Finished episodes come out as recorded (a different cost is refused: not a rule change); a law
+    choice the rule would flip is refused (the oracles were tuned around the old one). The committed
+    platform cells are where early ends were recharged (results/headroom/cells/*.json, ``rescored``)."""
     out = tmp_path / "map"
     shutil.copytree(cell_dir, out)
     path = out / "cells" / "planar-stationary.json"
@@ -200,19 +201,14 @@ def test_rescore_reruns_the_recorded_constants_under_the_current_rule(cell_dir, 
         assert after["laws"][law]["heldout_costs"] == d["heldout_costs"]
         assert after["laws"][law]["validation_costs"] == d["validation_costs"]
     assert after["best_constant"] == before["best_constant"] and after["rescored"]["episodes_rerun"] > 0
-    # A recorded early end (as the old rule charged it) is recharged at the current rule's cost.
+    # A finished episode recorded at another cost is refused: that is a different simulation, not a rule.
     doc = json.loads(path.read_text())
     law = doc["best_constant_law"]
-    costs = doc["laws"][law]["heldout_costs"]
-    i = len(costs) - 1  # not an oracle scenario (those must not change)
-    real, costs[i] = costs[i], 100.0 + costs[i]
+    doc["laws"][law]["heldout_costs"][-1] += 1.0
     path.write_text(json.dumps(doc))
-    with pytest.raises(hr.ConfigError, match="finished at|episode itself changed"):
-        hr.rescore_cell(json.loads(path.read_text()) | {"laws": {law: {**doc["laws"][law],
-                                                                       "heldout_costs": [1.0] * len(costs)}}},
-                        hr.Runner(1))
-    assert hr.main(["rescore", "--out", str(out)]) == 0
-    assert json.loads(path.read_text())["laws"][law]["heldout_costs"][i] == real
+    assert hr.main(["rescore", "--out", str(out)]) == 2
+    doc["laws"][law]["heldout_costs"][-1] -= 1.0
+    path.write_text(json.dumps(doc))
     # The other law made the validation winner on paper: a flip under the current rule is refused.
     doc = json.loads(path.read_text())
     other = next(x for x in doc["laws"] if x != law)

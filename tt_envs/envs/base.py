@@ -157,6 +157,9 @@ class TargetTrackEnv(gym.Env):
         # rate (Episode End). The defaults make every early end cost more than any finished episode.
         #: The largest cost per second a running episode can accrue (see :meth:`_worst_cost_rate`).
         self.worst_cost_rate = self._worst_cost_rate()
+        #: The largest pose error ``||S X_e||`` a running episode may show (m and rad); beyond it the
+        #: simulation counts as diverged (the platform's legs have no stroke limit, so only this bounds it).
+        self.max_pose_error = self._pose_bound()
         #: The most a finished episode can cost (``worst_cost_rate * episode_length``).
         self.worst_episode_cost = self.worst_cost_rate * self.episode_length
         self.termination_cost_rate = (self.worst_cost_rate if opts.termination_cost_rate is None
@@ -276,6 +279,17 @@ class TargetTrackEnv(gym.Env):
     #: (set by each robot; see :meth:`_worst_cost_rate`).
     workspace_diameter: float = math.nan
 
+    def _pose_bound(self) -> float:
+        """``hypot(workspace_diameter, pi)`` over the position-controlled axes (m and rad): the largest
+        ``||S X_e||`` the tool can show inside its workspace (a translation at most the workspace's
+        diameter, a rotation at most pi rad)."""
+        if not math.isfinite(self.workspace_diameter) or self.workspace_diameter <= 0:
+            raise NotImplementedError(f"{type(self).__name__} must set workspace_diameter (m)")
+        pairs = [(d > 0, name not in ("x", "y", "z")) for d, name in zip(self.delta, self.axis_names, strict=True)]
+        translation = self.workspace_diameter if any(on and not rot for on, rot in pairs) else 0.0
+        rotation = math.pi if any(on and rot for on, rot in pairs) else 0.0
+        return math.hypot(translation, rotation)
+
     def _worst_cost_rate(self) -> float:
         """The cost per second of the worst state a running episode can be in: the pose error at its
         bound and the force error at twice the force limit.
@@ -292,15 +306,7 @@ class TargetTrackEnv(gym.Env):
         finished episode can cost). So ending early is never cheaper than any finished episode, and
         surviving longer still pays (tests/test_termination.py holds both against policies that end
         early, and checks that running episodes stay within the rate)."""
-        if not math.isfinite(self.workspace_diameter) or self.workspace_diameter <= 0:
-            raise NotImplementedError(f"{type(self).__name__} must set workspace_diameter (m)")
-        rotational = [name not in ("x", "y", "z") for name in self.axis_names]
-        translation = self.workspace_diameter if any(d > 0 and not r for d, r in zip(self.delta, rotational,
-                                                                                      strict=True)) else 0.0
-        rotation = math.pi if any(d > 0 and r for d, r in zip(self.delta, rotational, strict=True)) else 0.0
-        #: The largest pose error ``||S X_e||`` a running episode may show (m and rad); beyond it the
-        #: simulation counts as diverged (the platform's legs have no stroke limit, so only this bounds it).
-        self.max_pose_error = pose = math.hypot(translation, rotation)
+        pose = self._pose_bound()
         force = 2.0 * self.force_limit if (self.delta < 1).any() else 0.0
         return self.position_weight * pose / self.position_scale + self.force_weight * force / self.force_scale
 

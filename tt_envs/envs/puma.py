@@ -136,8 +136,9 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     one entry per motor (6 joint torques): the nominal law's output plus ``a * residual_scale``
     (default 0.1 x each motor's torque limit, ``env.unwrapped.residual_scale``). ``"torque"``:
     ``a * torque_limit`` (``env.unwrapped.torque_limit``) plus the gravity compensation ``g(q)`` the
-    laws use, as robosuite's joint torque controller (``a = 0`` holds the arm;
-    ``gravity_compensation=False``: the raw torques), and no inner controller
+    laws use, as robosuite's joint torque controller (``a = 0`` holds the arm, and the reachable
+    torques are ``g(q) +- torque_limit``, clamped by the motors; ``gravity_compensation=False``: the
+    raw torques), and no inner controller
     (``baselines.policies.ScriptedPolicy`` computes HC's or TT's torques in this mode).
     The gains, residual or torque are held for one agent step (``agent_dt``); ``agent_dt =
     episode_length`` gives one decision per episode (episode-level gain tuning).
@@ -191,9 +192,10 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     force_weight * 2 force_limit / force_scale``, where ``max_pose_error`` combines the workspace's
     diameter (``env.unwrapped.workspace_diameter``) with pi rad of rotation. Both penalties default
     to ``worst_cost_rate * episode_length`` (``env.unwrapped.worst_episode_cost``), the most a
-    finished episode can cost, so every early end costs more than any finished episode, and one
+    finished episode can cost, so every early end costs at least as much as any finished episode, and one
     that comes later costs less than one that comes sooner. ``termination_cost_rate=0,
-    safety_penalty=100, divergence_penalty=100`` is the rule before version 0.2.
+    safety_penalty=100, divergence_penalty=100`` restores the charge before version 0.2 (the pose
+    bound's divergence stays).
 
     ## Info
     ``time``, ``x``, ``x_des``, ``f``, ``f_des`` (at the last physics step), ``selection`` (delta),
