@@ -117,7 +117,9 @@ def test_divergence_terminates_with_flag_and_finite_observation():
         obs, r, term, trunc, info = env.step(np.ones(3))
         if term or trunc:
             break
-    assert term and info["diverged"] and r == -100.0
+    # A diverged step's errors are dropped: its reward is its penalty and the charge for the time cut off.
+    assert term and info["diverged"] and r == -(info["penalty"] + info["remaining_cost"])
+    assert info["penalty"] == env.divergence_penalty == env.worst_episode_cost and info["remaining_cost"] > 0
     assert np.isfinite(obs).all() and env.observation_space.contains(obs)
     with pytest.raises(RuntimeError):
         env.step(np.zeros(3))
