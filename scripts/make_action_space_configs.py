@@ -37,9 +37,11 @@ MODES = ("torque", "residual_tt", "residual_hc", "gains_step", "gains_episode")
 #: Simulated episodes each search candidate trains for.
 SEARCH_EPISODES = 80
 #: The search grid (learning_rate x log_std_init). Torque's is a superset of the others': it gets the
-#: widest try (a smaller exploration noise too: 1 unit of action is the whole torque limit).
+#: widest try (a smaller exploration noise too: 1 unit of action is the whole torque limit). In 0.2 (the
+#: termination cost) torque was searched again, first over -3..-1 as before; every point still ended
+#: every validation episode early, so the grid went on to -4 and -5 (noise of 0.005-0.02 x the limit).
 GRID = {
-    "torque": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-3.0, -2.0, -1.0]},
+    "torque": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-5.0, -4.0, -3.0, -2.0, -1.0]},
     "residual_tt": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-2.0, -1.0]},
     "residual_hc": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-2.0, -1.0]},
     "gains_step": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-2.0, -1.0]},
@@ -48,7 +50,7 @@ GRID = {
 
 #: What ``tt-curves search`` picked on the PUMA's validation scenarios (the planar arm reuses them).
 CHOSEN = {
-    "torque": {"learning_rate": 3e-4, "log_std_init": -2.0},
+    "torque": {"learning_rate": 3e-4, "log_std_init": -4.0},
     "residual_tt": {"learning_rate": 3e-4, "log_std_init": -2.0},
     "residual_hc": {"learning_rate": 3e-4, "log_std_init": -2.0},
     "gains_step": {"learning_rate": 3e-4, "log_std_init": -2.0},

@@ -7,7 +7,7 @@
 # time (7-13 min each, well under the 30-min limit). Held-out cost is logged every
 # 50 episodes and before training (eval.at_start): a learning curve only, never a model choice.
 # Why these settings: one agent step (0.02 s) and observation for all per-step modes so that only the action differs;
-# learning_rate 0.0003 and log_std_init -2 were chosen by
+# learning_rate 0.0003 and log_std_init -4 were chosen by
 # `tt-curves search` on 16 validation scenarios of the training distribution (results/action-spaces/search.md;
 # the planar arm reuses the PUMA's choice); gamma 0.98 (a ~1 s horizon: the time scale of the tracking errors); VecNormalize on
 # observations and rewards. No reward_floor: an early end is charged the rest of the episode at the
@@ -25,7 +25,7 @@ policy: MlpPolicy
 hyperparameters: {learning_rate: 0.0003, n_steps: 512, batch_size: 256, n_epochs: 10, gamma: 0.98, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0}
 policy_kwargs:
   net_arch: [64, 64]
-  log_std_init: -2.0
+  log_std_init: -4.0
 total_timesteps: 750000
 n_envs: 2
 vec_env: batched
