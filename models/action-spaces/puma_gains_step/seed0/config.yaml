@@ -17,5 +17,5 @@ seed: 0
 normalize: {norm_obs: true, norm_reward: true}
 eval: {heldout: puma, eval_freq: 37500, at_start: true}
 checkpoint_freq: 37500
-reward_floor: -20.0
+reward_floor: null
 tune: {}
