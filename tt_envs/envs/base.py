@@ -15,6 +15,7 @@ The inner loop (``_physics_step``) allocates nothing: every quantity lives in a 
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -42,6 +43,28 @@ MAX_GAIN_DECADES = 6.0
 RESIDUAL_FRACTION = 0.1
 #: Default ``force_limit`` as a multiple of the (keyword) desired force.
 FORCE_LIMIT_FACTOR = 5.0
+#: The ``## Episode End`` section every robot shares (its docstring keeps the heading; the text goes in
+#: at class creation, as the shared keywords' rows do).
+EPISODE_END = """\
+Truncated at ``episode_length``. Terminated if the simulation diverges (MuJoCo's bad-qacc
+warning, a non-finite state, a joint faster than ``max_joint_speed`` or a pose error beyond
+``env.unwrapped.max_pose_error``): ``info["diverged"]`` is True, the step's errors are not counted
+and its reward is minus ``divergence_penalty`` minus the remaining charge. Also terminated when
+the contact normal force exceeds ``force_limit`` (default 5 x ``desired_force``): the step's
+reward minus ``safety_penalty`` and the remaining charge, ``info["force_limit_exceeded"]``.
+
+Ending early never pays. The remaining charge is ``termination_cost_rate`` (default
+``env.unwrapped.worst_cost_rate``) times the episode time the end cut off (from the diverged
+step's start; after the over-force step). ``worst_cost_rate`` is the cost per second of the worst
+state a running episode can be in: ``position_weight * max_pose_error / position_scale +
+force_weight * 2 force_limit / force_scale``, where ``max_pose_error`` combines the workspace's
+diameter (``env.unwrapped.workspace_diameter``) with pi rad of rotation. Both penalties default
+to ``worst_cost_rate * episode_length`` (``env.unwrapped.worst_episode_cost``), the most a
+finished episode can cost, so every early end costs at least as much as any finished episode, and one
+that comes later costs less than one that comes sooner. ``termination_cost_rate=0,
+safety_penalty=100, divergence_penalty=100`` restores the charge before version 0.2 (the pose
+bound's divergence stays).
+"""
 
 
 def check_choice(name: str, value: Any, allowed: Sequence[Any]) -> None:
@@ -355,7 +378,12 @@ class TargetTrackEnv(gym.Env):
         # The shared keywords' rows close the robot's ``## Arguments`` table (the docstring's last section).
         doc = cls.__doc__ or ""
         if "## Arguments" in doc and "| inner_loop |" not in doc:
-            cls.__doc__ = doc.rstrip() + "\n" + argument_rows(cls.shared_defaults) + "    "
+            doc = doc.rstrip() + "\n" + argument_rows(cls.shared_defaults) + "    "
+        # The shared episode-end rules fill the robot's (empty) ``## Episode End`` section.
+        heading = "    ## Episode End\n"
+        if heading in doc and "Ending early never pays" not in doc:
+            doc = doc.replace(heading, heading + textwrap.indent(EPISODE_END, "    "), 1)
+        cls.__doc__ = doc
 
     @classmethod
     def _keywords(cls) -> tuple[str, ...]:

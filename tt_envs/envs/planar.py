@@ -132,24 +132,6 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     keyword's value whatever desired force a scenario draws.
 
     ## Episode End
-    Truncated at ``episode_length``. Terminated if the simulation diverges (MuJoCo's bad-qacc
-    warning, a non-finite state, a joint faster than ``max_joint_speed`` or a pose error beyond
-    ``env.unwrapped.max_pose_error``): ``info["diverged"]`` is True, the step's errors are not counted
-    and its reward is minus ``divergence_penalty`` minus the remaining charge. Also terminated when
-    the contact normal force exceeds ``force_limit`` (default 5 x ``desired_force``): the step's
-    reward minus ``safety_penalty`` and the remaining charge, ``info["force_limit_exceeded"]``.
-
-    Ending early never pays. The remaining charge is ``termination_cost_rate`` (default
-    ``env.unwrapped.worst_cost_rate``) times the episode time the end cut off (from the diverged
-    step's start; after the over-force step). ``worst_cost_rate`` is the cost per second of the worst
-    state a running episode can be in: ``position_weight * max_pose_error / position_scale +
-    force_weight * 2 force_limit / force_scale``, where ``max_pose_error`` combines the workspace's
-    diameter (``env.unwrapped.workspace_diameter``) with pi rad of rotation. Both penalties default
-    to ``worst_cost_rate * episode_length`` (``env.unwrapped.worst_episode_cost``), the most a
-    finished episode can cost, so every early end costs at least as much as any finished episode, and one
-    that comes later costs less than one that comes sooner. ``termination_cost_rate=0,
-    safety_penalty=100, divergence_penalty=100`` restores the charge before version 0.2 (the pose
-    bound's divergence stays).
 
     ## Info
     ``time``, ``x``, ``x_des``, ``f``, ``f_des`` (at the last physics step), ``selection`` (delta),
