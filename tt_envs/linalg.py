@@ -8,7 +8,8 @@ platform's FK step and HC inversion (``robots/stewart.py``).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from tt_envs.jit import njit
 
 
 @njit(cache=True)

@@ -56,9 +56,6 @@ import numba
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
 from numba.typed import List as TypedList
 
 from tt_envs.envs.base import TargetTrackEnv
@@ -67,50 +64,10 @@ from tt_envs.registry import robot as find_robot
 
 __all__ = ["PlanarVectorEnv", "PumaVectorEnv", "StewartVectorEnv", "TargetTrackVectorEnv", "max_threads"]
 
-_BATCH_STEPS: dict[Callable, Callable] = {}
-
-
 def max_threads() -> int:
     """The most threads a batched step can use: numba's thread count (``NUMBA_NUM_THREADS``, the
     cores unless the user caps it)."""
     return int(numba.config.NUMBA_NUM_THREADS)
-
-
-@intrinsic
-def _fetch_add(typingctx, counter, value):
-    """``counter[0] += value`` as one atomic read-modify-write; returns the old value (numba has no
-    atomics of its own on the CPU)."""
-    sig = types.int64(counter, value)
-
-    def codegen(context, builder, signature, args):
-        ty = signature.args[0]
-        array = context.make_array(ty)(context, builder, args[0])
-        ptr = cgutils.get_item_pointer(context, builder, ty, array, [context.get_constant(types.intp, 0)])
-        return builder.atomic_rmw("add", ptr, args[1], "seq_cst")
-
-    return sig, codegen
-
-
-def batch_step_of(agent_step: Callable) -> Callable:
-    """``batch_step(recs, actions, active, ok, counter)``: ``agent_step`` on every env ``b`` with
-    ``active[b]``, each ``b`` taken from the atomic ``counter[0]`` (set it to 0 first), until all
-    are taken. Several threads can run it at once on the same arguments: each env is stepped by
-    exactly one of them. Memoised per agent step, so a process compiles it once per (robot, law)."""
-    fn = _BATCH_STEPS.get(agent_step)
-    if fn is None:
-
-        @njit(nogil=True)
-        def batch_step(recs, actions, active, ok, counter):
-            n = actions.shape[0]
-            while True:
-                b = _fetch_add(counter, 1)
-                if b >= n:
-                    return
-                if active[b]:
-                    ok[b] = agent_step(recs[b], actions[b])
-
-        fn = _BATCH_STEPS[agent_step] = batch_step
-    return fn
 
 
 class _Job:
@@ -299,7 +256,7 @@ class TargetTrackVectorEnv(VectorEnv):
         for env in self.envs:
             recs.append(env._rec)
         self._recs = recs
-        self._batch_step = batch_step_of(self.envs[0]._step_fns.agent_step)
+        self._batch_step = self.envs[0]._step_fns.batch_step
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         """``actions`` as a C-contiguous float64 ``(num_envs, k)`` array; refuses other kinds, shapes and

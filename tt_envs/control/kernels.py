@@ -19,8 +19,8 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
 
+from tt_envs.jit import njit
 from tt_envs.linalg import gauss_solve
 
 #: A law's record, built once by the law object (``_Law.state``) and updated in place:

@@ -28,7 +28,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from tt_envs.jit import njit
 
 ENTRIES = ("force_error", "force_rate", "track_error", "log_stiffness", "contact")
 SIZE = len(ENTRIES)

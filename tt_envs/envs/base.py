@@ -26,9 +26,23 @@ from gymnasium import spaces
 
 from tt_envs import families, scenarios
 from tt_envs.control.laws import _Law
-from tt_envs.envs import adapt
+from tt_envs.envs import adapt, mjc
 from tt_envs.envs.options import ACTION_MODES, SharedOptions, argument_rows, positive
-from tt_envs.envs.records import Batch, StepRecord, record, take_batch_slot
+from tt_envs.envs.records import (
+    ActionState,
+    AdaptState,
+    Batch,
+    EpisodeLog,
+    MjState,
+    SensorState,
+    StepConfig,
+    StepOutput,
+    StepRecord,
+    TaskState,
+    TaskStep,
+    step_record,
+    take_batch_slot,
+)
 from tt_envs.metrics import error_summary, masked_norms
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.kernels import contact_force, terrain_at, terrain_contact
@@ -263,8 +277,8 @@ class TargetTrackEnv(gym.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
         self._obs = np.zeros(n_obs)
         # What one agent step returns, and the episode's counters (both loops write these).
-        self._out = record(
-            "StepOutput", obs=z("out.obs", n_obs, np.float32), k=z("out.k", 1, np.int64), t=z("out.t", 1),
+        self._out = StepOutput(
+            obs=z("out.obs", n_obs, np.float32), k=z("out.k", 1, np.int64), t=z("out.t", 1),
             reward=z("out.reward", 1), reward_position=z("out.reward_position", 1),
             reward_force=z("out.reward_force", 1), penalty=z("out.penalty", 1),
             remaining_cost=z("out.remaining_cost", 1), total_remaining=z("out.total_remaining", 1),
@@ -595,17 +609,17 @@ class TargetTrackEnv(gym.Env):
         s_kind, s_params = surf.kernel_spec()
         mode = ACTION_MODE_IDS[self.action_mode]
         gains_mode = self.action_mode == "gains"
-        mj = record("MjState", m=m._address, d=d._address, qpos=d.qpos, qvel=d.qvel, ctrl=d.ctrl,
+        mj = MjState(m=m._address, d=d._address, fn=mjc.addresses(), qpos=d.qpos, qvel=d.qvel, ctrl=d.ctrl,
                     qfrc_applied=d.qfrc_applied, xipos=d.xipos, warnings=d.warning.number,
                     ctrl_lo=self._ctrl_lo, ctrl_hi=self._ctrl_hi, tool_body=int(self.tool_body),
                     dist_body=int(self.disturbance_body))
-        task = record("TaskState", traj_kind=int(traj.kernel_kind), traj_params=traj.params, traj_base=traj.base,
+        task = TaskState(traj_kind=int(traj.kernel_kind), traj_params=traj.params, traj_base=traj.base,
                       traj_axis=int(traj.axis), delta=self.delta, force_mask=self.force_mask, F_d=self.desired_force,
                       surf_kind=int(s_kind), surf_params=s_params, contact_params=self.contact.params,
                       dist_params=dist.params, command=self._command, terrain=self._terrain,
                       terrain_geom=self._terrain_geom, series=self._series, family_on=self._family_on,
                       contact_now=self._contact_now, force_dir=self.force_direction, dist_dir=self._dist_dir)
-        act = record("ActionState", mode=mode, law_on=bool(self._law_on),
+        act = ActionState(mode=mode, law_on=bool(self._law_on),
                      gravity_compensation=bool(self.gravity_compensation), a=self._last_action,
                      log10=self._gain_log10,
                      gain_index=np.array([law.gain_names.index(g) for g in self.action_gains], dtype=np.int64),
@@ -615,22 +629,24 @@ class TargetTrackEnv(gym.Env):
                      scale=(np.zeros(self.n_u) if gains_mode else
                             self.residual_scale if self.action_mode == "residual" else self.torque_limit),
                      tau_offset=self._tau_offset)
-        st = record("TaskStep", x=self._x, v=self._v, J=self._J, g=self._g, tool_pos=self._tool_pos,
+        st = TaskStep(x=self._x, v=self._v, J=self._J, g=self._g, tool_pos=self._tool_pos,
                     tool_vel=self._tool_vel, x_d=self._x_d, v_d=self._v_d, X_e=self._X_e, V_e=self._V_e, F=self._F,
                     F_e=self._F_e, F_meas=self._F_meas, F_e_meas=self._F_e_meas, normal=self._normal, v_t=self._v_t,
                     f_world=self._f_world, f_on_tool=self._f_on_tool, f_dist=self._f_dist, zero3=self._zero3,
                     tau=self._tau)
-        cfg = record("StepConfig", dt=self.dt_physics, n_physics=self.n_physics, frame_skip=self.frame_skip,
-                     episode_length=self.episode_length, position_weight=self.position_weight,
-                     force_weight=self.force_weight, position_scale=self.position_scale,
-                     force_scale=self.force_scale, divergence_penalty=self.divergence_penalty,
-                     force_limit=self.force_limit, safety_penalty=self.safety_penalty,
-                     termination_cost_rate=self.termination_cost_rate,
-                     max_joint_speed=self.max_joint_speed, max_pose_error=self.max_pose_error)
-        self._rec = StepRecord(mj, self._robot_record(), task, law.state, act,
-                               record("SensorState", noise=self._noise, bias=self._bias), st,
-                               record("EpisodeLog", **self._log), cfg, self._out,
-                               record("AdaptState", on=bool(self.adaptation_obs), size=adapt.SIZE,
+        # Every scalar as the one type its field has: a user's int force_limit would otherwise type (and
+        # compile, and cache) a second step.
+        cfg = StepConfig(dt=float(self.dt_physics), n_physics=int(self.n_physics), frame_skip=int(self.frame_skip),
+                         episode_length=float(self.episode_length), position_weight=float(self.position_weight),
+                         force_weight=float(self.force_weight), position_scale=float(self.position_scale),
+                         force_scale=float(self.force_scale), divergence_penalty=float(self.divergence_penalty),
+                         force_limit=float(self.force_limit), safety_penalty=float(self.safety_penalty),
+                         termination_cost_rate=float(self.termination_cost_rate),
+                         max_joint_speed=float(self.max_joint_speed), max_pose_error=float(self.max_pose_error))
+        self._rec = step_record(mj, self._robot_record(), task, law.state, act,
+                               SensorState(noise=self._noise, bias=self._bias), st,
+                               EpisodeLog(**self._log), cfg, self._out,
+                               AdaptState(on=bool(self.adaptation_obs), size=adapt.SIZE,
                                       state=self._adapt_state, hist=self._adapt_hist, coef=self._adapt_coef,
                                       normal0=self._surface_normal0))
         self._action_shape = self.action_space.shape

@@ -1,9 +1,9 @@
 """The compiled agent step: action, N physics steps (controller + penalty contact + ``mj_step1/2``),
 reward terms, divergence and force-limit checks and the observation, in one numba call.
 
-The physics steps call MuJoCo's C API (``mj_step1``, ``mj_step2``, ``mj_applyFT``) through ctypes on
-the same ``mjModel``/``mjData`` the Python bindings hold (their ``_address``), and the same numba
-kernels as the Python reference loop for every law, surface and trajectory
+The physics steps call MuJoCo's C API (``mj_step1``, ``mj_step2``, ``mj_applyFT``) by address
+(``envs/mjc.py``) on the same ``mjModel``/``mjData`` the Python bindings hold (their ``_address``),
+and the same numba kernels as the Python reference loop for every law, surface and trajectory
 (:meth:`TargetTrackEnv._physics_step`); the tests run both and compare.
 
 Everything the step touches arrives in one :class:`~tt_envs.envs.records.StepRecord` of named
@@ -14,59 +14,37 @@ record ``robot`` by field name::
     pose_error(robot, x_d, x, out)     # X^d - X^a (angles wrapped, rotation vectors)
     task_wrench(robot, f_world, out)   # world force at the tool point -> task wrench
 
-and the law its kernel (``_Law.kernel``, one signature for all laws). ``make_step`` compiles one step
-per (robot hooks, law kernel), once per process, on first use.
+and the law its kernel (``_Law.kernel``, one signature for all laws). ``make_step`` makes one step
+per (robot hooks, law kernel) from the template ``envs/step.py``, as a generated module in the cache
+folder (``tt_envs.jit.cache_root``), so that numba caches its machine code on disk: the first process
+on a machine compiles it (seconds), later ones load it (milliseconds). Hooks that cannot be imported
+by name (a closure, ``__main__``) still work, compiled in memory once per process.
 """
 
 from __future__ import annotations
 
-import ctypes
-import glob
+import contextlib
+import hashlib
+import importlib.util
 import math
 import os
+import re
+import shutil
+import sys
+import tempfile
 from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
 from typing import NamedTuple
 
 import mujoco
-from numba import njit
 
-from tt_envs.envs.adapt import adapt_push, adapt_update
-from tt_envs.tasks.kernels import (
-    axis_trajectory,
-    contact_force,
-    phase_angle,
-    sinusoidal_force,
-    surface_query,
-    terrain_contact,
-)
+from tt_envs.jit import cache_root, file_digest, njit, source_digest
+from tt_envs.tasks.kernels import phase_angle
 
 #: ``act.mode`` of each ``action_mode`` keyword value.
 ACTION_MODE_IDS = {"gains": 0, "residual": 1, "torque": 2}
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
-
-
-def _libmujoco() -> ctypes.CDLL:
-    """The libmujoco the bindings already loaded (same file, so the same handle and globals)."""
-    folder = os.path.dirname(mujoco.__file__)
-    candidates = [path for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
-                  for path in sorted(glob.glob(os.path.join(folder, pattern)))]
-    if not candidates:
-        raise ImportError(f"libmujoco not found next to the mujoco package in {folder}")
-    return ctypes.CDLL(candidates[0])
-
-
-_lib = _libmujoco()
-# Pointers cross as 64-bit integers: numba passes ints, and the C ABI is the same on 64-bit platforms.
-mj_step1 = _lib.mj_step1
-mj_step1.argtypes, mj_step1.restype = [ctypes.c_int64, ctypes.c_int64], None
-mj_step2 = _lib.mj_step2
-mj_step2.argtypes, mj_step2.restype = [ctypes.c_int64, ctypes.c_int64], None
-mj_applyFT = _lib.mj_applyFT
-mj_applyFT.argtypes = [ctypes.c_int64] * 5 + [ctypes.c_int, ctypes.c_int64]
-mj_applyFT.restype = None
-mj_jacSite = _lib.mj_jacSite  # (m, d, jacp, jacr, site): for robots whose J comes from MuJoCo
-mj_jacSite.argtypes = [ctypes.c_int64] * 4 + [ctypes.c_int]
-mj_jacSite.restype = None
 
 
 class CompiledStep(NamedTuple):
@@ -76,12 +54,10 @@ class CompiledStep(NamedTuple):
     agent_step: Callable
     #: ``observe(rec)``: write the observation of the current state into ``rec.out.obs``.
     observe: Callable
+    #: ``batch_step(recs, actions, active, ok, counter)``: ``agent_step`` over a vector env's envs
+    #: (``tt_envs.vector``), any number of threads at once.
+    batch_step: Callable
 
-
-_CACHE: dict[tuple[Callable, ...], CompiledStep] = {}
-
-# The functions below take records, whose named-tuple classes are made at run time (records.record),
-# so numba cannot cache them on disk; they compile once per process.
 
 
 # The step's parts take the records they need (inlined into the step, so passing them costs nothing);
@@ -135,7 +111,7 @@ def _observe(mj, st, task, act, out, log, cfg, ad) -> None:
             obs[j] = 0.0 if math.isnan(v) else (1e6 if v > 0 else -1e6)
 
 
-@njit
+@njit(cache=True)
 def observe(rec) -> None:
     """The observation vector (layout: ``TargetTrackEnv._observation_layout``) into ``rec.out.obs``,
     float32; non-finite entries (a diverged state) become 0 or +-1e6."""
@@ -241,140 +217,102 @@ def finish_step(mj, cfg, out, log, task, k0: int, k1: int) -> None:
         out.f_des[i] = log.f_des[kl, i]
 
 
-_CACHE: dict[tuple[Callable, Callable, Callable], Callable] = {}
+_CACHE: dict[tuple[Callable, ...], CompiledStep] = {}
+_TEMPLATE = Path(__file__).with_name("step.py")
+_HOOKS = re.compile(r"^# <hooks>.*?^# </hooks>\n", re.S | re.M)
+_NAMES = ("sense", "pose_error", "task_wrench", "law_kernel")
+
+
+def _import_path(fn: Callable) -> tuple[str, str] | None:
+    """``(module, name)`` that imports ``fn`` itself in a fresh process, or None (a closure, ``__main__``)."""
+    py = getattr(fn, "py_func", fn)
+    module, name = getattr(py, "__module__", None), getattr(py, "__qualname__", "")
+    if not module or module == "__main__" or "<" in name:
+        return None
+    mod = sys.modules.get(module)
+    if mod is None or getattr(mod, name, None) is not fn or not getattr(mod, "__file__", None):
+        return None
+    return module, name
+
+
+def _step_source(imports: str) -> str:
+    text = _TEMPLATE.read_text()
+    if not _HOOKS.search(text):
+        raise RuntimeError(f"{_TEMPLATE}: the '# <hooks>' ... '# </hooks>' block is missing")
+    return _HOOKS.sub(lambda _: imports, text, count=1)
+
+
+def _write_once(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` unless it already holds it (atomically: another process may be reading).
+    Rewriting equal text would still change the file's time, which numba reads as a stale cache."""
+    try:
+        if path.read_text() == text:
+            return
+    except OSError:
+        pass
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}-", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _load_module(name: str, path: Path) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+    return module
+
+
+def _step_module(hooks: tuple[Callable, ...]) -> ModuleType:
+    """The generated step module for these hooks: on disk and cached when all can be imported by name,
+    else compiled in memory."""
+    paths = [_import_path(fn) for fn in hooks]
+    if any(p is None for p in paths):
+        text = _step_source("".join(f"{n} = __hooks__[{n!r}]\n" for n in _NAMES)).replace("cache=True", "cache=False")
+        module = ModuleType(f"tt_envs_step_{id(hooks):x}")
+        module.__dict__["__hooks__"] = dict(zip(_NAMES, hooks, strict=True))
+        exec(compile(text, str(_TEMPLATE), "exec"), module.__dict__)  # noqa: S102 (our own template)
+        return module
+    # The key names the hooks and, for modules outside the package (the package is in source_digest),
+    # their files' bytes: an edited test module gets a fresh step.
+    outside = [Path(sys.modules[m].__file__) for m, _ in paths if not m.startswith("tt_envs.")]
+    key = hashlib.sha256("\n".join([*(f"{m}:{q}" for m, q in paths), file_digest(outside)]).encode()).hexdigest()[:20]
+    digest = source_digest()[:16]
+    name = f"tt_envs_step_{digest}_{key}"
+    if name in sys.modules:
+        return sys.modules[name]
+    folder = cache_root() / "steps" / digest
+    imports = "".join(f"from {m} import {q} as {n}\n" for (m, q), n in zip(paths, _NAMES, strict=True))
+    path = folder / f"step_{key}.py"
+    _write_once(path, _step_source(imports))
+    _prune(folder)
+    return _load_module(name, path)
+
+
+def _prune(keep: Path) -> None:
+    """Drop the generated steps of other package versions (best effort: another process may hold them)."""
+    for other in keep.parent.iterdir():
+        if other != keep and other.is_dir():
+            shutil.rmtree(other, ignore_errors=True)
 
 
 def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_kernel: Callable) -> CompiledStep:
-    """The compiled step for one robot's hooks and one law's kernel (memoised)."""
+    """The compiled step for one robot's hooks and one law's kernel (memoised per process)."""
     key = (sense, pose_error, task_wrench, law_kernel)
-    if key in _CACHE:
-        return _CACHE[key]
-
-    @njit(inline="always")
-    def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: int) -> None:
-        # Every array the loop touches is bound once here: reading a record's field inside the loop
-        # would take (and drop) a reference to it on every physics step.
-        m, d = mj.m, mj.d
-        dt = cfg.dt
-        delta, force_mask, F_d = task.delta, task.force_mask, task.F_d
-        x, v, J, g, tool_pos, tool_vel = st.x, st.v, st.J, st.g, st.tool_pos, st.tool_vel
-        x_d, v_d, X_e, V_e, F, F_e = st.x_d, st.v_d, st.X_e, st.V_e, st.F, st.F_e
-        F_meas, F_e_meas, nrm, v_t, f_world = st.F_meas, st.F_e_meas, st.normal, st.v_t, st.f_world
-        f_on_tool, f_dist, zero3, tau = st.f_on_tool, st.f_dist, st.zero3, st.tau
-        traj_kind, traj_params, traj_base, traj_axis = task.traj_kind, task.traj_params, task.traj_base, task.traj_axis
-        surf_kind, surf_params, contact_params, dist_params = (task.surf_kind, task.surf_params, task.contact_params,
-                                                               task.dist_params)
-        bias, noise = sens.bias, sens.noise
-        law_on, grav_comp, tau_offset = act.law_on, act.gravity_compensation, act.tau_offset
-        ctrl, qfrc, xipos, ctrl_lo, ctrl_hi = mj.ctrl, mj.qfrc_applied, mj.xipos, mj.ctrl_lo, mj.ctrl_hi
-        tool_body, dist_body = mj.tool_body, mj.dist_body
-        log_t, log_x, log_xd, log_f, log_fd = log.t, log.x, log.x_des, log.f, log.f_des
-        log_Xe, log_Fe, log_tau, log_fn, log_depth = log.X_e, log.F_e, log.tau, log.normal_force, log.depth
-        out_k, out_t = out.k, out.t
-        terrain, terrain_geom, series, contact_now = task.terrain, task.terrain_geom, task.series, task.contact_now
-        force_dir, dist_dir, command = task.force_dir, task.dist_dir, task.command
-        terrain_on, series_on = task.family_on[0], task.family_on[1]
-        ad_on, ad_state, ad_coef, normal0 = ad.on, ad.state, ad.coef, ad.normal0
-        n = delta.size
-        nu = tau.size
-        t = out_t[0]
-        # A zero-amplitude disturbance adds exactly zero force: skip its mj_applyFT (the result is the same).
-        dist_on = dist_params[0] != 0.0 or series_on
-        for k in range(k0, k1):
-            mj_step1(m, d)
-            if series_on:
-                fdk = series[k, 1]
-                for i in range(n):
-                    F_d[i] = force_dir[i] * fdk
-                command[0] = fdk
-            sense(rob, mj, st, k)
-            axis_trajectory(traj_kind, traj_params, traj_base, traj_axis, t, x_d, v_d)
-            pose_error(rob, x_d, x, X_e)
-            for i in range(n):
-                X_e[i] *= delta[i]
-                V_e[i] = (v_d[i] - v[i]) * delta[i]
-            depth, rate = surface_query(surf_kind, surf_params, tool_pos, tool_vel, nrm)
-            if terrain_on:
-                depth, rate = terrain_contact(terrain_geom, terrain, tool_pos, tool_vel, depth, nrm, contact_params,
-                                              contact_now)
-            vn = nrm[0] * tool_vel[0] + nrm[1] * tool_vel[1] + nrm[2] * tool_vel[2]
-            for i in range(3):
-                v_t[i] = tool_vel[i] - nrm[i] * vn
-            fn = contact_force(contact_now if terrain_on else contact_params, depth, rate, nrm, v_t, f_world)
-            task_wrench(rob, f_world, F)
-            for i in range(n):
-                F_e[i] = (F_d[i] - F[i]) * force_mask[i]
-                # The force sensor's reading, which the law sees (rewards and logs use the true F).
-                F_meas[i] = F[i] + (bias[i] + noise[k, i]) * force_mask[i]
-                F_e_meas[i] = (F_d[i] - F_meas[i]) * force_mask[i]
-            if ad_on:
-                adapt_update(ad_state, ad_coef, force_dir, F_d, F_meas, X_e, tool_pos, normal0)
-            if law_on:
-                law_kernel(law, J, X_e, V_e, F_e_meas, F_d, g, dt, delta, tau)
-            elif grav_comp:
-                for j in range(nu):
-                    tau[j] = g[j]  # torque mode holds the arm at a = 0 (robosuite's convention)
-            else:
-                for j in range(nu):
-                    tau[j] = 0.0
-            for j in range(nu):
-                tau[j] += tau_offset[j]
-                ctrl[j] = tau[j]
-            for j in range(qfrc.size):
-                qfrc[j] = 0.0
-            if fn > 0.0:
-                for i in range(3):
-                    f_on_tool[i] = -f_world[i]
-                mj_applyFT(m, d, f_on_tool.ctypes.data, zero3.ctypes.data, tool_pos.ctypes.data, tool_body,
-                           qfrc.ctypes.data)
-            if dist_on:
-                sinusoidal_force(dist_params, t, f_dist)
-                if series_on:
-                    burst = series[k, 0]
-                    for i in range(3):
-                        f_dist[i] += burst * dist_dir[i]
-                mj_applyFT(m, d, f_dist.ctypes.data, zero3.ctypes.data, xipos[dist_body].ctypes.data, dist_body,
-                           qfrc.ctypes.data)
-            log_t[k] = t
-            for i in range(n):
-                log_x[k, i] = x[i]
-                # In an uncontrolled direction the desired value is the actual one.
-                log_xd[k, i] = x_d[i] * delta[i] + force_mask[i] * x[i]
-                log_f[k, i] = F[i]
-                log_fd[k, i] = F_d[i] * force_mask[i] + delta[i] * F[i]
-                log_Xe[k, i] = X_e[i]
-                log_Fe[k, i] = F_e[i]
-            for j in range(nu):
-                log_tau[k, j] = min(max(ctrl[j], ctrl_lo[j]), ctrl_hi[j])  # what the motors apply
-            log_fn[k] = fn
-            log_depth[k] = depth
-            mj_step2(m, d)
-            t += dt  # mirrors MuJoCo's d->time += m->opt.timestep
-            out_k[0] = k + 1
-        out_t[0] = t
-
-    @njit
-    def agent_step(rec, action) -> bool:
-        """One agent step with ``action`` (the action space's shape); False, and nothing changed,
-        if it has a non-finite entry. Entries outside [-1, 1] are clipped, as SB3 does for Box actions."""
-        for i in range(action.size):
-            if not math.isfinite(action[i]):
-                return False
-        mj, rob, task, law, act, sens, st, log, cfg, out, ad = (rec.mj, rec.robot, rec.task, rec.law, rec.act,
-                                                                  rec.sensor, rec.state, rec.log, rec.cfg, rec.out,
-                                                                  rec.adapt)
-        a = act.a
-        for i in range(action.size):
-            a[i] = min(max(action[i], -1.0), 1.0)
-        apply_action(act, law)
-        k0 = out.k[0]
-        k1 = min(k0 + cfg.frame_skip, cfg.n_physics)
-        physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0, k1)
-        if ad.on:
-            adapt_push(ad.state, ad.hist)
-        finish_step(mj, cfg, out, log, task, k0, k1)
-        _observe(mj, st, task, act, out, log, cfg, ad)
-        return True
-
-    step = _CACHE[key] = CompiledStep(agent_step=agent_step, observe=observe)
+    step = _CACHE.get(key)
+    if step is None:
+        module = _step_module(key)
+        step = _CACHE[key] = CompiledStep(agent_step=module.agent_step, observe=observe,
+                                          batch_step=module.batch_step)
     return step

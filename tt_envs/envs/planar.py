@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import math
 from importlib import resources
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
 from gymnasium.utils import EzPickle
-from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
-from tt_envs.envs.records import record
+from tt_envs.jit import njit
 from tt_envs.robots.planar import PlanarArm, planar_fk, planar_gravity, planar_jacobian
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane, RampPlane
@@ -64,6 +63,12 @@ TORQUE_LIMIT = 150.0
 OFFSET_RANGE = (-0.001, 0.001)
 #: Largest trajectory amplitude a scenario may ask for (m).
 MAX_AMPLITUDE = 0.3
+
+
+class PlanarRobot(NamedTuple):
+    """What the planar arm's compiled hooks read: its link parameters."""
+
+    params: np.ndarray
 
 
 class PlanarWallEnv(TargetTrackEnv, EzPickle):
@@ -302,7 +307,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
             model.geom_rgba[gid, 3] = 1.0
 
     def _robot_record(self) -> tuple:
-        return record("PlanarRobot", params=self.arm.params)
+        return PlanarRobot(params=self.arm.params)
 
     def _sense(self) -> None:
         planar_sense(self.arm.params, self.data.qpos, self.data.qvel, self._x, self._v, self._J, self._g,

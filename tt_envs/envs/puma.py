@@ -4,17 +4,16 @@ from __future__ import annotations
 
 import math
 from importlib import resources
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
 from gymnasium.utils import EzPickle
-from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
-from tt_envs.envs.compiled import mj_jacSite
-from tt_envs.envs.records import record
+from tt_envs.envs.mjc import mj_jac_site
+from tt_envs.jit import njit
 from tt_envs.linalg import matvec_into
 from tt_envs.robots.puma import (
     PumaArm,
@@ -72,6 +71,24 @@ ARMATURE = (0.0, 0.0, 0.0, 0.4, 0.4, 0.4)
 OFFSET_RANGE = (-0.001, 0.001)
 #: Largest trajectory amplitude a scenario may ask for (m).
 MAX_AMPLITUDE = 0.2
+
+
+class PumaRobot(NamedTuple):
+    """What the PUMA's compiled hooks read and write: the tool site, views onto MuJoCo's arrays and scratch."""
+
+    site: int
+    g_mag: float
+    site_pos: np.ndarray
+    site_mat: np.ndarray
+    axes: np.ndarray
+    anchors: np.ndarray
+    subtree_com: np.ndarray
+    subtree_mass: np.ndarray
+    g_tmp: np.ndarray
+    Rd: np.ndarray
+    rd_key: np.ndarray
+    E: np.ndarray
+    e_rot: np.ndarray
 
 
 class PumaWallEnv(TargetTrackEnv, EzPickle):
@@ -278,7 +295,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
             self._compiled_hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel)
 
     def _robot_record(self) -> tuple:
-        return record("PumaRobot", site=int(self._tool_site), g_mag=self._g_mag, site_pos=self._site_pos,
+        return PumaRobot(site=int(self._tool_site), g_mag=self._g_mag, site_pos=self._site_pos,
                       site_mat=self._Ra, axes=self._axes, anchors=self._anchors, subtree_com=self._subtree_com,
                       subtree_mass=self._subtree_mass, g_tmp=self._g_tmp, Rd=self._Rd, rd_key=self._rd_key,
                       E=self._E, e_rot=self._e_rot)
@@ -345,12 +362,12 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
 
 
 # The compiled step's hooks (envs/compiled.py): the Python hooks above, statement for statement.
-@njit(inline="always")  # inlined into the step; not cached: it calls MuJoCo through a ctypes pointer
+@njit(inline="always")  # inlined into the step, which passes MuJoCo's addresses in ``mj.fn``
 def _sense_kernel(r, mj, st, k) -> None:
     J, v, x, qvel = st.J, st.v, st.x, mj.qvel
     jacp = J[0:3]
     jacr = J[3:6]
-    mj_jacSite(mj.m, mj.d, jacp.ctypes.data, jacr.ctypes.data, r.site)
+    mj_jac_site(mj, jacp, jacr, r.site)
     matvec_into(J, qvel, v)
     for i in range(3):
         x[i] = r.site_pos[i]

@@ -1,7 +1,9 @@
 """Named records: the state the compiled step reads and writes, in bundles each owner builds.
 
 Every record is a named tuple of numpy arrays and scalars (numba types it as a ``NamedTuple`` and
-reads fields by name, so no positional tuple crosses the Python/compiled boundary). The arrays are
+reads fields by name, so no positional tuple crosses the Python/compiled boundary). The classes are
+defined at module level (here, and each robot's in its module): numba's disk cache pickles a type by
+its class's import path, so a class made at run time would make the step uncachable. The arrays are
 the owners' own buffers: a compiled write is seen by Python and the other way round.
 
 The records of one env are carried into the compiled step inside one :class:`StepRecord` (a numba
@@ -18,26 +20,182 @@ arrays themselves, with no stacking.
 from __future__ import annotations
 
 import threading
-from collections import namedtuple
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import types
 from numba.experimental import structref
 
-_CLASSES: dict[tuple[str, tuple[str, ...]], type] = {}
+from tt_envs.envs.mjc import MjFunctions
+from tt_envs.jit import njit
+
+Array = np.ndarray
 
 
-def record(name: str, **fields: Any) -> tuple:
-    """A named tuple ``name(**fields)``; one class per (name, field names), so that numba compiles
-    each layout once per process however many envs build it."""
-    key = (name, tuple(fields))
-    cls = _CLASSES.get(key)
-    if cls is None:
-        cls = _CLASSES[key] = namedtuple(name, key[1])
-    return cls(**fields)
+class MjState(NamedTuple):
+    """MuJoCo's side (the base env): ``mjModel``/``mjData`` pointers, the C functions' addresses
+    (``envs/mjc.py``) and views onto ``mjData``'s arrays."""
+
+    m: int
+    d: int
+    fn: MjFunctions
+    qpos: Array
+    qvel: Array
+    ctrl: Array
+    qfrc_applied: Array
+    xipos: Array
+    warnings: Array
+    ctrl_lo: Array
+    ctrl_hi: Array
+    tool_body: int
+    dist_body: int
+
+
+class TaskState(NamedTuple):
+    """The task (scenario): trajectory, surface, contact, disturbance, selection and the families' tables."""
+
+    traj_kind: int
+    traj_params: Array
+    traj_base: Array
+    traj_axis: int
+    delta: Array
+    force_mask: Array
+    F_d: Array
+    surf_kind: int
+    surf_params: Array
+    contact_params: Array
+    dist_params: Array
+    command: Array
+    terrain: Array
+    terrain_geom: Array
+    series: Array
+    family_on: Array
+    contact_now: Array
+    force_dir: Array
+    dist_dir: Array
+
+
+class ActionState(NamedTuple):
+    """What the action drives (``compiled.apply_action``)."""
+
+    mode: int
+    law_on: bool
+    gravity_compensation: bool
+    a: Array
+    log10: Array
+    gain_index: Array
+    nominal: Array
+    decades: float
+    rate_step: float
+    scale: Array
+    tau_offset: Array
+
+
+class TaskStep(NamedTuple):
+    """The task-space state of one physics step (the robot's hooks fill the first six)."""
+
+    x: Array
+    v: Array
+    J: Array
+    g: Array
+    tool_pos: Array
+    tool_vel: Array
+    x_d: Array
+    v_d: Array
+    X_e: Array
+    V_e: Array
+    F: Array
+    F_e: Array
+    F_meas: Array
+    F_e_meas: Array
+    normal: Array
+    v_t: Array
+    f_world: Array
+    f_on_tool: Array
+    f_dist: Array
+    zero3: Array
+    tau: Array
+
+
+class StepConfig(NamedTuple):
+    """Episode constants: timing, reward weights and scales, limits and charges."""
+
+    dt: float
+    n_physics: int
+    frame_skip: int
+    episode_length: float
+    position_weight: float
+    force_weight: float
+    position_scale: float
+    force_scale: float
+    divergence_penalty: float
+    force_limit: float
+    safety_penalty: float
+    termination_cost_rate: float
+    max_joint_speed: float
+    max_pose_error: float
+
+
+class StepOutput(NamedTuple):
+    """What one agent step returns (one-element arrays, so compiled writes are seen), and the episode's totals."""
+
+    obs: Array
+    k: Array
+    t: Array
+    reward: Array
+    reward_position: Array
+    reward_force: Array
+    penalty: Array
+    remaining_cost: Array
+    total_remaining: Array
+    max_normal_force: Array
+    contact_fraction: Array
+    in_contact: Array
+    diverged: Array
+    force_exceeded: Array
+    ended: Array
+    total_position: Array
+    total_force: Array
+    total_penalty: Array
+    x: Array
+    x_des: Array
+    f: Array
+    f_des: Array
+
+
+class SensorState(NamedTuple):
+    """The force sensor's noise (per physics step) and bias."""
+
+    noise: Array
+    bias: Array
+
+
+class EpisodeLog(NamedTuple):
+    """Per-physics-step episode log (rows are physics steps)."""
+
+    t: Array
+    x: Array
+    x_des: Array
+    f: Array
+    f_des: Array
+    X_e: Array
+    F_e: Array
+    tau: Array
+    normal_force: Array
+    depth: Array
+
+
+class AdaptState(NamedTuple):
+    """The adapt observation block's filters (``envs/adapt.py``)."""
+
+    on: bool
+    size: int
+    state: Array
+    hist: Array
+    coef: Array
+    normal0: Array
 
 
 class Batch:
@@ -139,3 +297,15 @@ class StepRecord(structref.StructRefProxy):
 
 STEP_FIELDS = ("mj", "robot", "task", "law", "act", "sensor", "state", "log", "cfg", "out", "adapt")
 structref.define_proxy(StepRecord, StepRecordType, list(STEP_FIELDS))
+
+
+@njit(cache=True)
+def _make_step_record(mj, robot, task, law, act, sensor, state, log, cfg, out, adapt):  # noqa: ANN001, ANN202
+    return StepRecord(mj, robot, task, law, act, sensor, state, log, cfg, out, adapt)
+
+
+def step_record(mj: MjState, robot: tuple, task: TaskState, law: tuple, act: ActionState, sensor: SensorState,
+                state: TaskStep, log: EpisodeLog, cfg: StepConfig, out: StepOutput, adapt: AdaptState) -> StepRecord:
+    """A :class:`StepRecord` of these records. Built by a cached compiled function: ``StepRecord(...)``
+    called from Python compiles a constructor in every process (about 2.5 s), which numba cannot cache."""
+    return _make_step_record(mj, robot, task, law, act, sensor, state, log, cfg, out, adapt)

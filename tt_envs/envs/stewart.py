@@ -4,17 +4,16 @@ from __future__ import annotations
 
 import math
 from importlib import resources
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
 from gymnasium.utils import EzPickle
-from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingParallel
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.envs.options import MAX_PHYSICS_STEPS
-from tt_envs.envs.records import record
+from tt_envs.jit import njit
 from tt_envs.robots.stewart import (
     GRAVITY,
     ForwardKinematics,
@@ -78,6 +77,46 @@ LEG_MASSES = LegMasses(cylinder=0.3, cylinder_com=0.3, rod=0.15, rod_com=0.3)
 OFFSET_RANGE = (-0.01, 0.01)
 #: Largest trajectory amplitude a scenario may ask for (m).
 MAX_AMPLITUDE = 0.3
+
+
+class StewartRobot(NamedTuple):
+    """What the platform's compiled hooks read and write (``_robot_record``)."""
+
+    use_fk: bool
+    needs_J: bool
+    gravity: bool
+    fk_tol: float
+    fk_max_iter: int
+    free_dadr: int
+    base_points: np.ndarray
+    platform_points: np.ndarray
+    home: np.ndarray
+    p_true: np.ndarray
+    R_true: np.ndarray
+    slide_qadr: np.ndarray
+    slide_dadr: np.ndarray
+    q_meas: np.ndarray
+    qd_meas: np.ndarray
+    q_kin: np.ndarray
+    Jinv: np.ndarray
+    work: np.ndarray
+    fk_p: np.ndarray
+    fk_R: np.ndarray
+    fk_Jinv: np.ndarray
+    fk_q: np.ndarray
+    fk_res: np.ndarray
+    fk_step: np.ndarray
+    fk_work: np.ndarray
+    fk_tmp: np.ndarray
+    fk_iters: np.ndarray
+    fk_resid: np.ndarray
+    gvec: np.ndarray
+    masses: np.ndarray
+    g_A: np.ndarray
+    g_work: np.ndarray
+    g_wrench: np.ndarray
+    B: np.ndarray
+    dang: np.ndarray
 
 
 class StewartPlaneEnv(TargetTrackEnv, EzPickle):
@@ -336,8 +375,8 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         """What the compiled hooks read and write: the Python hooks' buffers, the FK state, views onto
         the platform body's ``xpos``/``xmat`` and the switches (pose source, HC's J, gravity)."""
         d, plat, fk, b = self.data, self.platform, self._fk, self._platform_body
-        return record(
-            "StewartRobot", use_fk=self.pose_source == "fk", needs_J=bool(self._needs_J), gravity=self.gravity,
+        return StewartRobot(
+            use_fk=self.pose_source == "fk", needs_J=bool(self._needs_J), gravity=self.gravity,
             fk_tol=float(fk.tol), fk_max_iter=int(fk.max_iter), free_dadr=int(self._free_dadr),
             base_points=plat.base_points, platform_points=plat.platform_points, home=plat.home_lengths,
             p_true=d.xpos[b], R_true=d.xmat[b].reshape(3, 3), slide_qadr=self._slide_qadr.astype(np.int64),

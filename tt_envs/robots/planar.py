@@ -13,7 +13,8 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from numba import njit
+
+from tt_envs.jit import njit
 
 GRAVITY = 9.81
 

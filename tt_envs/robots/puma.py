@@ -33,7 +33,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
+
+from tt_envs.jit import njit
 
 INCH = 0.0254
 GRAVITY = 9.81

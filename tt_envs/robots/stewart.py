@@ -42,8 +42,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from tt_envs.jit import njit
 from tt_envs.linalg import invert_into, solve_into
 
 GRAVITY = 9.81

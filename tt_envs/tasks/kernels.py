@@ -9,7 +9,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from tt_envs.jit import njit
 
 # Trajectory profiles. SINUSOID params: (A, omega, phase, hold_after); STROKE: (speed, travel).
 SINUSOID, STROKE = 0, 1

@@ -1,0 +1,164 @@
+"""The compiled agent step of one (robot, law) pair: the template ``envs/compiled.py`` generates from.
+
+``make_step`` writes this file's text, with the block between the ``hooks`` markers replaced by imports
+of one robot's three hooks and one law's kernel, as a module in the cache folder (``tt_envs.jit``) and
+imports it. Every function the step calls is then a module global, so numba's disk cache applies:
+a fresh process loads the machine code instead of compiling it. This module itself is never run: its
+hook names are placeholders.
+"""
+
+import math
+
+from tt_envs.envs.adapt import adapt_push, adapt_update
+from tt_envs.envs.compiled import _observe, apply_action, finish_step
+from tt_envs.envs.mjc import fetch_add, mj_apply_ft, mj_step1, mj_step2
+from tt_envs.jit import njit
+from tt_envs.tasks.kernels import (
+    axis_trajectory,
+    contact_force,
+    sinusoidal_force,
+    surface_query,
+    terrain_contact,
+)
+
+# <hooks>: the generator replaces these lines with ``from MODULE import NAME as sense`` and so on.
+sense = pose_error = task_wrench = law_kernel = None
+# </hooks>
+
+
+@njit(inline="always")
+def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: int) -> None:
+    # Every array the loop touches is bound once here: reading a record's field inside the loop
+    # would take (and drop) a reference to it on every physics step.
+    dt = cfg.dt
+    delta, force_mask, F_d = task.delta, task.force_mask, task.F_d
+    x, v, J, g, tool_pos, tool_vel = st.x, st.v, st.J, st.g, st.tool_pos, st.tool_vel
+    x_d, v_d, X_e, V_e, F, F_e = st.x_d, st.v_d, st.X_e, st.V_e, st.F, st.F_e
+    F_meas, F_e_meas, nrm, v_t, f_world = st.F_meas, st.F_e_meas, st.normal, st.v_t, st.f_world
+    f_on_tool, f_dist, zero3, tau = st.f_on_tool, st.f_dist, st.zero3, st.tau
+    traj_kind, traj_params, traj_base, traj_axis = task.traj_kind, task.traj_params, task.traj_base, task.traj_axis
+    surf_kind, surf_params, contact_params, dist_params = (task.surf_kind, task.surf_params, task.contact_params,
+                                                           task.dist_params)
+    bias, noise = sens.bias, sens.noise
+    law_on, grav_comp, tau_offset = act.law_on, act.gravity_compensation, act.tau_offset
+    ctrl, qfrc, xipos, ctrl_lo, ctrl_hi = mj.ctrl, mj.qfrc_applied, mj.xipos, mj.ctrl_lo, mj.ctrl_hi
+    tool_body, dist_body = mj.tool_body, mj.dist_body
+    log_t, log_x, log_xd, log_f, log_fd = log.t, log.x, log.x_des, log.f, log.f_des
+    log_Xe, log_Fe, log_tau, log_fn, log_depth = log.X_e, log.F_e, log.tau, log.normal_force, log.depth
+    out_k, out_t = out.k, out.t
+    terrain, terrain_geom, series, contact_now = task.terrain, task.terrain_geom, task.series, task.contact_now
+    force_dir, dist_dir, command = task.force_dir, task.dist_dir, task.command
+    terrain_on, series_on = task.family_on[0], task.family_on[1]
+    ad_on, ad_state, ad_coef, normal0 = ad.on, ad.state, ad.coef, ad.normal0
+    n = delta.size
+    nu = tau.size
+    t = out_t[0]
+    # A zero-amplitude disturbance adds exactly zero force: skip its mj_applyFT (the result is the same).
+    dist_on = dist_params[0] != 0.0 or series_on
+    for k in range(k0, k1):
+        mj_step1(mj)
+        if series_on:
+            fdk = series[k, 1]
+            for i in range(n):
+                F_d[i] = force_dir[i] * fdk
+            command[0] = fdk
+        sense(rob, mj, st, k)
+        axis_trajectory(traj_kind, traj_params, traj_base, traj_axis, t, x_d, v_d)
+        pose_error(rob, x_d, x, X_e)
+        for i in range(n):
+            X_e[i] *= delta[i]
+            V_e[i] = (v_d[i] - v[i]) * delta[i]
+        depth, rate = surface_query(surf_kind, surf_params, tool_pos, tool_vel, nrm)
+        if terrain_on:
+            depth, rate = terrain_contact(terrain_geom, terrain, tool_pos, tool_vel, depth, nrm, contact_params,
+                                          contact_now)
+        vn = nrm[0] * tool_vel[0] + nrm[1] * tool_vel[1] + nrm[2] * tool_vel[2]
+        for i in range(3):
+            v_t[i] = tool_vel[i] - nrm[i] * vn
+        fn = contact_force(contact_now if terrain_on else contact_params, depth, rate, nrm, v_t, f_world)
+        task_wrench(rob, f_world, F)
+        for i in range(n):
+            F_e[i] = (F_d[i] - F[i]) * force_mask[i]
+            # The force sensor's reading, which the law sees (rewards and logs use the true F).
+            F_meas[i] = F[i] + (bias[i] + noise[k, i]) * force_mask[i]
+            F_e_meas[i] = (F_d[i] - F_meas[i]) * force_mask[i]
+        if ad_on:
+            adapt_update(ad_state, ad_coef, force_dir, F_d, F_meas, X_e, tool_pos, normal0)
+        if law_on:
+            law_kernel(law, J, X_e, V_e, F_e_meas, F_d, g, dt, delta, tau)
+        elif grav_comp:
+            for j in range(nu):
+                tau[j] = g[j]  # torque mode holds the arm at a = 0 (robosuite's convention)
+        else:
+            for j in range(nu):
+                tau[j] = 0.0
+        for j in range(nu):
+            tau[j] += tau_offset[j]
+            ctrl[j] = tau[j]
+        for j in range(qfrc.size):
+            qfrc[j] = 0.0
+        if fn > 0.0:
+            for i in range(3):
+                f_on_tool[i] = -f_world[i]
+            mj_apply_ft(mj, f_on_tool, zero3, tool_pos, tool_body, qfrc)
+        if dist_on:
+            sinusoidal_force(dist_params, t, f_dist)
+            if series_on:
+                burst = series[k, 0]
+                for i in range(3):
+                    f_dist[i] += burst * dist_dir[i]
+            mj_apply_ft(mj, f_dist, zero3, xipos[dist_body], dist_body, qfrc)
+        log_t[k] = t
+        for i in range(n):
+            log_x[k, i] = x[i]
+            # In an uncontrolled direction the desired value is the actual one.
+            log_xd[k, i] = x_d[i] * delta[i] + force_mask[i] * x[i]
+            log_f[k, i] = F[i]
+            log_fd[k, i] = F_d[i] * force_mask[i] + delta[i] * F[i]
+            log_Xe[k, i] = X_e[i]
+            log_Fe[k, i] = F_e[i]
+        for j in range(nu):
+            log_tau[k, j] = min(max(ctrl[j], ctrl_lo[j]), ctrl_hi[j])  # what the motors apply
+        log_fn[k] = fn
+        log_depth[k] = depth
+        mj_step2(mj)
+        t += dt  # mirrors MuJoCo's d->time += m->opt.timestep
+        out_k[0] = k + 1
+    out_t[0] = t
+
+@njit(cache=True)
+def agent_step(rec, action) -> bool:
+    """One agent step with ``action`` (the action space's shape); False, and nothing changed,
+    if it has a non-finite entry. Entries outside [-1, 1] are clipped, as SB3 does for Box actions."""
+    for i in range(action.size):
+        if not math.isfinite(action[i]):
+            return False
+    mj, rob, task, law, act, sens, st, log, cfg, out, ad = (rec.mj, rec.robot, rec.task, rec.law, rec.act,
+                                                              rec.sensor, rec.state, rec.log, rec.cfg, rec.out,
+                                                              rec.adapt)
+    a = act.a
+    for i in range(action.size):
+        a[i] = min(max(action[i], -1.0), 1.0)
+    apply_action(act, law)
+    k0 = out.k[0]
+    k1 = min(k0 + cfg.frame_skip, cfg.n_physics)
+    physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0, k1)
+    if ad.on:
+        adapt_push(ad.state, ad.hist)
+    finish_step(mj, cfg, out, log, task, k0, k1)
+    _observe(mj, st, task, act, out, log, cfg, ad)
+    return True
+
+
+@njit(cache=True, nogil=True)
+def batch_step(recs, actions, active, ok, counter) -> None:
+    """``agent_step`` on every env ``b`` with ``active[b]``, each ``b`` taken from the atomic ``counter[0]``
+    (set it to 0 first), until all are taken. Several threads can run it at once on the same arguments:
+    each env is stepped by exactly one of them."""
+    n = actions.shape[0]
+    while True:
+        b = fetch_add(counter, 1)
+        if b >= n:
+            return
+        if active[b]:
+            ok[b] = agent_step(recs[b], actions[b])

@@ -1,0 +1,117 @@
+"""numba's ``njit`` with a cache that is never trusted stale or damaged, and where compiled code lives.
+
+numba's own disk cache (``cache=True``) checks only the timestamp of the file that defines a function:
+a kernel whose callee in another module changed would load stale machine code, and a truncated or
+foreign cache file raises in the middle of ``env.step``. ``tt_envs.jit.njit`` is numba's decorator with
+one change where ``cache=True``: the cache's index key also holds a digest of every source file of
+the package (:func:`source_digest`), so any edit anywhere rebuilds every kernel once, and a cache file
+that cannot be read is dropped and rebuilt, with a warning.
+
+Where the files go (:func:`cache_root`): numba's ``NUMBA_CACHE_DIR`` when set; otherwise next to the
+sources (``__pycache__``, numba's default) when the package folder is writable; otherwise a user cache
+folder (``$XDG_CACHE_HOME/tt-envs``, ``~/.cache/tt-envs``), as for a wheel in a read-only
+site-packages. The compiled steps (``envs/compiled.py``) are generated modules written there too.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import sys
+import tempfile
+import warnings
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numba
+from numba.core.caching import FunctionCache
+from numba.core.dispatcher import Dispatcher
+
+__all__ = ["cache_root", "file_digest", "njit", "source_digest"]
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def file_digest(paths: Iterable[Path]) -> str:
+    """sha256 over the files' relative names and bytes (sorted, so the order of ``paths`` does not matter)."""
+    h = hashlib.sha256()
+    for path in sorted(Path(p) for p in paths):
+        h.update(path.name.encode())
+        h.update(b"\0")
+        h.update(path.read_bytes())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+@functools.cache
+def source_digest() -> str:
+    """A digest of every ``.py`` file of the tt_envs package (about 1 ms): part of each cache key."""
+    # Not __pycache__: the generated step modules live there (cache_root), and would change the digest.
+    files = [p for p in _PACKAGE.rglob("*.py") if "__pycache__" not in p.relative_to(_PACKAGE).parts]
+    if not files:  # sources stripped (byte-code only): the version is all there is to key on
+        from tt_envs import __version__
+
+        return hashlib.sha256(__version__.encode()).hexdigest()
+    return file_digest(files)
+
+
+def _writable(folder: Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
+            return True
+    except OSError:
+        return False
+
+
+def _user_cache_folder() -> Path:
+    if sys.platform == "darwin":
+        return Path.home() / "Library" / "Caches" / "tt-envs"
+    if os.name == "nt":
+        return Path(os.environ.get("LOCALAPPDATA", Path.home() / "AppData" / "Local")) / "tt-envs" / "Cache"
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tt-envs"
+
+
+def cache_root() -> Path:
+    """The folder for tt-envs' generated modules: ``$NUMBA_CACHE_DIR/tt-envs`` when numba's variable is set,
+    else the package's ``__pycache__/tt-envs`` when writable, else the user cache folder. Read each call
+    (tests point ``NUMBA_CACHE_DIR`` elsewhere); numba places its own cache files by the same rule."""
+    user_dir = numba.config.CACHE_DIR or os.environ.get("NUMBA_CACHE_DIR", "")
+    if user_dir:
+        return Path(user_dir) / "tt-envs"
+    in_tree = _PACKAGE / "__pycache__" / "tt-envs"
+    return in_tree if _writable(in_tree) else _user_cache_folder()
+
+
+class CheckedCache(FunctionCache):
+    """numba's function cache, keyed also on :func:`source_digest`, and rebuilding unreadable files."""
+
+    def _index_key(self, sig: Any, codegen: Any) -> tuple:
+        return (*super()._index_key(sig, codegen), source_digest())
+
+    def load_overload(self, sig: Any, target_context: Any) -> Any:
+        try:
+            return super().load_overload(sig, target_context)
+        except Exception as exc:  # a truncated, foreign or corrupt file: never trusted, rebuilt
+            warnings.warn(f"tt-envs: unreadable numba cache for {self._name} in {self.cache_path} "
+                          f"({type(exc).__name__}: {exc}); compiling it again", RuntimeWarning, stacklevel=2)
+            try:
+                self.flush()  # an empty index: the rebuilt code is written under fresh names
+            except OSError:
+                self.disable()
+            return None
+
+
+def njit(fn: Callable | None = None, **options: Any) -> Any:
+    """``numba.njit`` (keyword options only); with ``cache=True`` the cache is a :class:`CheckedCache`."""
+    cache = bool(options.pop("cache", False))
+
+    def wrap(f: Callable) -> Any:
+        dispatcher = numba.njit(**options)(f)
+        if cache and isinstance(dispatcher, Dispatcher):  # NUMBA_DISABLE_JIT returns f itself
+            dispatcher._cache = CheckedCache(dispatcher.py_func)
+        return dispatcher
+
+    return wrap if fn is None else wrap(fn)
