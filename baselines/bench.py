@@ -120,7 +120,7 @@ def _stewart_cost_laws(env: Any) -> dict[str, Any]:
     laws: dict[str, Any] = {"target_tracking": tt_step, "hybrid": hc_step}
     if env.pose_source != "fk":
         return laws
-    env._measure_legs()
+    env._sense()  # fills the leg readings q_meas, qd_meas (the FK pose source)
     q_meas, qd_meas = env._q_meas.copy(), env._qd_meas.copy()
     dt = env.dt_physics
     p_prev = p - dt * env._v[0:3]

@@ -26,10 +26,10 @@ from pathlib import Path
 from typing import Any
 
 import numba
-from numba.core.caching import FunctionCache
+from numba.core.caching import FunctionCache, NullCache
 from numba.core.dispatcher import Dispatcher
 
-__all__ = ["cache_root", "file_digest", "njit", "source_digest"]
+__all__ = ["as_python", "cache_root", "file_digest", "interpreted", "njit", "source_digest"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -115,3 +115,17 @@ def njit(fn: Callable | None = None, **options: Any) -> Any:
         return dispatcher
 
     return wrap if fn is None else wrap(fn)
+
+
+def interpreted(fn: Callable | None = None, **options: Any) -> Any:
+    """``njit``'s stand-in that leaves the function as plain Python (the reference loop's step module)."""
+    return (lambda f: f) if fn is None else fn
+
+
+def as_python(value: Any) -> Any:
+    """What plain Python should call for ``value``: the Python function of a numba function without a
+    disk cache (one that is only ever inlined: calling it compiled would compile it in this process),
+    else ``value`` itself (compiled and cached, or not numba's)."""
+    if isinstance(value, Dispatcher) and isinstance(value._cache, NullCache):
+        return value.py_func
+    return value

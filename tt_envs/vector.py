@@ -58,7 +58,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba.typed import List as TypedList
 
-from tt_envs.envs.base import TargetTrackEnv
+from tt_envs.envs.base import OUT_INFO, TargetTrackEnv
 from tt_envs.envs.records import Batch, batch_slot
 from tt_envs.registry import robot as find_robot
 
@@ -214,7 +214,7 @@ class TargetTrackVectorEnv(VectorEnv):
                 env = env_class(**env_kwargs)
             if env._batch.arrays is not self.batch.arrays or env._batch.index != i:
                 raise RuntimeError(f"{env_class.__name__} did not take its batch row {i} (records.batch_slot)")
-            if env._compiled_hooks is None:
+            if env._hooks is None:
                 raise ValueError(f"{env_class.__name__} has no compiled step to batch")
             self.envs.append(env)
         self.env_kwargs = dict(env_kwargs)
@@ -310,18 +310,7 @@ class TargetTrackVectorEnv(VectorEnv):
         ``step`` builds it (with ``episode_metrics`` and ``scenario`` if its episode ended)."""
         env = self.envs[i]
         o = env._out
-        info = {
-            "time": env.data.time,
-            "x": o.x.copy(), "x_des": o.x_des.copy(), "f": o.f.copy(), "f_des": o.f_des.copy(),
-            "selection": env.delta.copy(), "gains": env.law.gains,
-            "reward_position": o.reward_position.item(), "reward_force": o.reward_force.item(),
-            "in_contact": o.in_contact.item(), "contact_fraction": o.contact_fraction.item(),
-            "max_normal_force": o.max_normal_force.item(),
-            "diverged": o.diverged.item(), "force_limit_exceeded": o.force_exceeded.item(),
-            "penalty": o.penalty.item(), "remaining_cost": o.remaining_cost.item(),
-        }
-        if env._extra_info:
-            info.update(env._step_info(k0))
+        info = env._info(k0)
         if o.diverged.item() or o.force_exceeded.item() or o.k.item() >= env.n_physics:
             info["episode_metrics"] = env.episode_metrics()
             info["scenario"] = dict(env.scenario)
@@ -333,18 +322,11 @@ class TargetTrackVectorEnv(VectorEnv):
         if not stepped.any():
             return {}  # as Gymnasium: a key is absent when no env has it
         a = self.batch.arrays
-        infos: dict[str, Any] = {
-            "time": np.array([env.data.time for env in self.envs]),
-            "x": a["out.x"].copy(), "x_des": a["out.x_des"].copy(), "f": a["out.f"].copy(),
-            "f_des": a["out.f_des"].copy(),
-            "selection": self._selection.copy(),
-            "reward_position": a["out.reward_position"][:, 0].copy(),
-            "reward_force": a["out.reward_force"][:, 0].copy(),
-            "in_contact": a["out.in_contact"][:, 0].copy(), "contact_fraction": a["out.contact_fraction"][:, 0].copy(),
-            "max_normal_force": a["out.max_normal_force"][:, 0].copy(),
-            "diverged": self._diverged.copy(), "force_limit_exceeded": self._force_exceeded.copy(),
-            "penalty": a["out.penalty"][:, 0].copy(), "remaining_cost": a["out.remaining_cost"][:, 0].copy(),
-        }
+        infos: dict[str, Any] = {"time": np.array([env.data.time for env in self.envs]),
+                                 "selection": self._selection.copy()}
+        for key, field, vector in OUT_INFO:  # the single env's entries (TargetTrackEnv._info), batched
+            column = a[f"out.{field}"]
+            infos[key] = column.copy() if vector else column[:, 0].copy()
         if not stepped.all():
             for value in infos.values():
                 value[~stepped] = 0  # rows of envs that did not step hold no step info (masked out)

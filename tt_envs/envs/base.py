@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import math
 import textwrap
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import mujoco
@@ -43,7 +43,8 @@ from tt_envs.envs.records import (
     step_record,
     take_batch_slot,
 )
-from tt_envs.metrics import error_summary, masked_norms
+from tt_envs.jit import as_python
+from tt_envs.metrics import error_summary
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.kernels import contact_force, terrain_at, terrain_contact
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
@@ -51,6 +52,43 @@ from tt_envs.tasks.trajectories import AxisTrajectory
 from tt_envs.validation import is_real
 
 __all__ = ["ACTION_MODES", "TargetTrackEnv", "check_choice", "check_positive"]
+
+
+#: The ``info`` entries read from the step-output record (:class:`~tt_envs.envs.records.StepOutput`):
+#: (info key, record field, whether it is a task vector). ``TargetTrackEnv._info`` and the vector env's
+#: batched info are both built from it, with ``time``, ``selection`` and ``gains``.
+OUT_INFO: tuple[tuple[str, str, bool], ...] = (
+    ("x", "x", True), ("x_des", "x_des", True), ("f", "f", True), ("f_des", "f_des", True),
+    ("reward_position", "reward_position", False), ("reward_force", "reward_force", False),
+    ("in_contact", "in_contact", False), ("contact_fraction", "contact_fraction", False),
+    ("max_normal_force", "max_normal_force", False), ("diverged", "diverged", False),
+    ("force_limit_exceeded", "force_exceeded", False), ("penalty", "penalty", False),
+    ("remaining_cost", "remaining_cost", False),
+)
+
+
+class PythonStepRecord(NamedTuple):
+    """The :class:`StepRecord`'s records as a plain named tuple: what the step run as Python reads."""
+
+    mj: MjState
+    robot: tuple
+    task: TaskState
+    law: tuple
+    act: ActionState
+    sensor: SensorState
+    state: TaskStep
+    log: EpisodeLog
+    cfg: StepConfig
+    out: StepOutput
+    adapt: AdaptState
+
+
+def _quiet(step: Callable) -> Callable:
+    """``step`` with numpy's floating-point warnings off: a diverging state is flagged, not warned about."""
+    def run(rec: PythonStepRecord, action: np.ndarray) -> bool:
+        with np.errstate(all="ignore"):
+            return step(rec, action)
+    return run
 #: Largest ``gain_decades``: the action range is 10^(+-gain_decades) times each nominal gain.
 MAX_GAIN_DECADES = 6.0
 #: Default ``residual_scale`` as a fraction of each actuator's torque limit.
@@ -123,7 +161,7 @@ class TargetTrackEnv(gym.Env):
         q_start: np.ndarray,
         options: SharedOptions,
         camera: Mapping[str, Any] | None = None,
-        compiled: tuple[Any, Any, Any] | None = None,
+        hooks: tuple[Any, Any, Any] | None = None,
         batch: Batch | None = None,
         offset_range: tuple[float, float] = (0.0, 0.0),
         max_amplitude: float = math.inf,
@@ -305,12 +343,13 @@ class TargetTrackEnv(gym.Env):
         self._adapt_hist = z("adapt.hist", (self.obs_history, adapt.SIZE))
         self._adapt_coef = adapt.coefficients(self.dt_physics, float(self.contact.params[0]))
 
-        # The compiled step (envs/compiled.py), when the robot provides njit hooks
-        # (sense, pose_error, task_wrench) and its record (_robot_record); otherwise the Python loop runs.
+        # The step (envs/step.py): the robot's njit hooks (sense, pose_error, task_wrench; a robot whose
+        # hooks need buffers made after this sets self._hooks itself) over its record (_robot_record),
+        # compiled or, with inner_loop="python", the same source run as plain Python.
         self.law.prepare(self.law.state_size(self._J), max(self._J.shape))
-        self._compiled_hooks = compiled
+        self._hooks = hooks
         self._step_fns = None
-        self._rec: StepRecord | None = None
+        self._rec: StepRecord | PythonStepRecord | None = None
 
     #: Largest distance (m) between two points the tool can reach: bounds the translation error
     #: (set by each robot; see :meth:`_worst_cost_rate`).
@@ -445,14 +484,17 @@ class TargetTrackEnv(gym.Env):
         return out
 
     # ------------------------------------------------------------------ hooks
-    def _sense(self) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+    # The robot's compiled hooks, run as plain Python from Python (reset, scripted torques, tests): the
+    # same source as the step's, and no compilation in this process.
+    def _sense(self) -> None:
+        r = self._records
+        as_python(self._hooks[0])(r.robot, r.mj, r.state, self._k)
 
     def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-        np.subtract(x_d, x, out=out)
+        as_python(self._hooks[1])(self._records.robot, x_d, x, out)
 
-    def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+    def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
+        as_python(self._hooks[2])(self._records.robot, f_world, out)
 
     # ------------------------------------------------------------ observation
     def _observation_layout(self) -> list[tuple[str, int, str]]:
@@ -478,28 +520,6 @@ class TargetTrackEnv(gym.Env):
             ([("adapt_history", adapt.SIZE * self.obs_history, "the adapt block at the ends of the last "
                                                                  "obs_history agent steps, newest first")]
              if self.obs_history else [])
-
-    def _fill_observation(self) -> np.ndarray:
-        k = max(self._k - 1, 0)
-        log, d = self._log, self.data
-        t = d.time
-        ph = self.trajectory.phase_angle(t)
-        f_des = self.desired_force * self.force_mask + self.delta * self._F_meas
-        parts = (self._X_e, self._V_e, self._F_e_meas, log["x"][k], log["x_des"][k], self._F_meas, f_des,
-                 d.qpos, d.qvel, (math.sin(ph), math.cos(ph), t / self.episode_length),
-                 self._command,
-                 self._gain_log10 if self.action_mode == "gains" else self._last_action)
-        if self.adaptation_obs:
-            parts += (self._adapt_state[:adapt.SIZE], self._adapt_hist.ravel())
-        i = 0
-        for p in parts:
-            m = len(p)
-            self._obs[i:i + m] = p
-            i += m
-        obs = self._obs.astype(np.float32)
-        if not np.isfinite(obs).all():
-            np.nan_to_num(obs, copy=False, nan=0.0, posinf=1e6, neginf=-1e6)
-        return obs
 
     # --------------------------------------------------------------- the loop
     def _refresh_task_state(self) -> None:
@@ -542,68 +562,20 @@ class TargetTrackEnv(gym.Env):
             np.multiply(self.force_direction, fd, out=self.desired_force)
             self._command[0] = fd
 
-    def _physics_step(self) -> None:
-        m, d, k, log = self.model, self.data, self._k, self._log
-        mujoco.mj_step1(m, d)  # positions and velocities of this instant; forces still to be set
-        self._apply_series(k)
-        self._refresh_task_state()
-        fn = self._sense_contact(k)
-        if self.adaptation_obs:
-            adapt.adapt_update(self._adapt_state, self._adapt_coef, self.force_direction, self.desired_force,
-                               self._F_meas, self._X_e, self._tool_pos, self._surface_normal0)
-        if self._law_on:
-            self.law.compute_into(self._tau, self._J, self._X_e, self._V_e, self._F_e_meas, self.desired_force,
-                                  self._g, self.dt_physics)
-        elif self.gravity_compensation:
-            self._tau[:] = self._g  # torque mode holds the arm at a = 0 (robosuite's convention)
-        else:
-            self._tau[:] = 0.0
-        self._tau += self._tau_offset
-        d.ctrl[:] = self._tau
-        d.qfrc_applied[:] = 0.0
-        if fn > 0.0:
-            np.negative(self._f_world, out=self._f_on_tool)
-            mujoco.mj_applyFT(m, d, self._f_on_tool, self._zero3, self._tool_pos, self.tool_body, d.qfrc_applied)
-        if self.disturbance is not None:
-            self.disturbance(d.time, self._f_dist)
-            if self._family_on[1]:
-                burst = self._series[k, 0]
-                for i in range(3):
-                    self._f_dist[i] += burst * self._dist_dir[i]
-            mujoco.mj_applyFT(m, d, self._f_dist, self._zero3, d.xipos[self.disturbance_body],
-                              self.disturbance_body, d.qfrc_applied)
-
-        log["t"][k] = d.time
-        log["x"][k] = self._x
-        # In an uncontrolled direction the desired value is the actual one (paper: z^d = z^a).
-        xd = log["x_des"][k]
-        np.multiply(self._x_d, self.delta, out=xd)
-        xd += self.force_mask * self._x
-        log["f"][k] = self._F
-        fd = log["f_des"][k]
-        np.multiply(self.desired_force, self.force_mask, out=fd)
-        fd += self.delta * self._F
-        log["X_e"][k] = self._X_e
-        log["F_e"][k] = self._F_e
-        # What the motors apply: MuJoCo clamps ctrl to each actuator's range.
-        np.clip(d.ctrl, self._ctrl_lo, self._ctrl_hi, out=log["tau"][k])
-        log["normal_force"][k] = fn
-        log["depth"][k] = self._depth
-        self._k = k + 1
-        mujoco.mj_step2(m, d)
-
     def _robot_record(self) -> tuple:
         """The robot's own record for its compiled hooks (``envs/compiled.py``); robots with hooks
         override this."""
         raise NotImplementedError
 
-    def _build_compiled(self) -> None:
-        """Bundle the owners' records into one StepRecord and compile (or fetch) the step."""
+    def _build_step(self) -> None:
+        """Bundle the owners' records into one StepRecord and compile (or fetch) the step; with
+        ``inner_loop="python"``, the same records in a plain named tuple and the step as plain Python."""
         from tt_envs.envs.compiled import ACTION_MODE_IDS, make_step
 
-        sense, pose_error, task_wrench = self._compiled_hooks
+        sense, pose_error, task_wrench = self._hooks
         law = self.law
-        self._step_fns = make_step(sense, pose_error, task_wrench, type(law).kernel)
+        python = self.options.inner_loop == "python"
+        self._step_fns = make_step(sense, pose_error, task_wrench, type(law).kernel, python=python)
         m, d = self.model, self.data
         traj, surf, dist = self.trajectory, self.surface, self.disturbance
         s_kind, s_params = surf.kernel_spec()
@@ -643,15 +615,17 @@ class TargetTrackEnv(gym.Env):
                          force_limit=float(self.force_limit), safety_penalty=float(self.safety_penalty),
                          termination_cost_rate=float(self.termination_cost_rate),
                          max_joint_speed=float(self.max_joint_speed), max_pose_error=float(self.max_pose_error))
-        self._rec = step_record(mj, self._robot_record(), task, law.state, act,
-                               SensorState(noise=self._noise, bias=self._bias), st,
-                               EpisodeLog(**self._log), cfg, self._out,
-                               AdaptState(on=bool(self.adaptation_obs), size=adapt.SIZE,
-                                      state=self._adapt_state, hist=self._adapt_hist, coef=self._adapt_coef,
-                                      normal0=self._surface_normal0))
+        records = PythonStepRecord(mj, self._robot_record(), task, law.state, act,
+                                   SensorState(noise=self._noise, bias=self._bias), st, EpisodeLog(**self._log), cfg,
+                                   self._out, AdaptState(on=bool(self.adaptation_obs), size=adapt.SIZE,
+                                                         state=self._adapt_state, hist=self._adapt_hist,
+                                                         coef=self._adapt_coef, normal0=self._surface_normal0))
+        self._records = records  # what Python-side calls of the hooks read (the same arrays)
+        self._rec = records if python else step_record(*records)
         self._action_shape = self.action_space.shape
         self._gain_names, self._gain_vector = law.gain_names, law.gain_vector
-        self._agent_step = self._compiled_entry(self._step_fns.agent_step, self._rec)
+        self._agent_step = (_quiet(self._step_fns.agent_step) if python else
+                            self._compiled_entry(self._step_fns.agent_step, self._rec))
 
     @staticmethod
     def _compiled_entry(dispatcher: Any, rec: StepRecord) -> Any:
@@ -667,15 +641,6 @@ class TargetTrackEnv(gym.Env):
         except (AttributeError, KeyError):  # a numba without this API: the dispatcher is just slower
             return dispatcher
 
-    def _check_diverged(self) -> bool:
-        d = self.data
-        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-            return True
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-            return True
-        return bool(np.abs(d.qvel).max(initial=0.0) > self.max_joint_speed)
-
-    # ------------------------------------------------------------- scenarios
     @staticmethod
     def _check_residual_scale(value: Any, nu: int, torque_limit: np.ndarray) -> np.ndarray | None:
         if value is None:
@@ -782,24 +747,6 @@ class TargetTrackEnv(gym.Env):
         return sc
 
     # ------------------------------------------------------------- gym API
-    def _apply_action(self, action: np.ndarray) -> None:
-        self._last_action[:] = action
-        if self.action_mode == "gains":
-            if self.gain_rate_limit is None:
-                np.multiply(action, self.gain_decades, out=self._gain_log10)
-            else:
-                step = self.gain_rate_limit * self.agent_dt
-                for i in range(self._gain_log10.size):
-                    target = action[i] * self.gain_decades
-                    now = self._gain_log10[i]
-                    self._gain_log10[i] = min(max(target, now - step), now + step)
-            self.law.set_gains({name: self.nominal_gains[name] * 10.0 ** self._gain_log10[i]
-                                for i, name in enumerate(self.action_gains)})
-        elif self.action_mode == "residual":
-            np.multiply(action, self.residual_scale, out=self._tau_offset)
-        else:
-            np.multiply(action, self.torque_limit, out=self._tau_offset)
-
     def scripted_torque(self) -> np.ndarray:
         """The torques the env's own law (``controller``, current gains) would apply now.
 
@@ -880,6 +827,8 @@ class TargetTrackEnv(gym.Env):
         o.t[0] = d.time
         o.diverged[0] = o.force_exceeded[0] = False
         o.total_position[0] = o.total_force[0] = o.total_penalty[0] = o.total_remaining[0] = 0.0
+        if self._rec is None:
+            self._build_step()
         self._refresh_task_state()
         adapt.adapt_reset(self._adapt_state, self._adapt_hist, self._adapt_coef, self._tool_pos,
                           self._surface_normal0)
@@ -897,26 +846,25 @@ class TargetTrackEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         o.ended[0] = False
-        info = self._info(in_contact=False, contact_fraction=0.0)
-        info.update(reward_position=0.0, reward_force=0.0, max_normal_force=0.0, diverged=False,
-                    force_limit_exceeded=False, penalty=0.0, remaining_cost=0.0)
-        info.update(self._step_info(0))
+        # The reset's info has the step's keys: nothing happened yet, at the log's first row.
+        for name in ("reward_position", "reward_force", "max_normal_force", "penalty", "remaining_cost",
+                     "contact_fraction"):
+            getattr(o, name)[0] = 0.0
+        o.in_contact[0] = False
+        log = self._log
+        o.x[:], o.x_des[:], o.f[:], o.f_des[:] = log["x"][0], log["x_des"][0], log["f"][0], log["f_des"][0]
+        info = self._info(0)
         info["scenario"] = dict(self.scenario)
-        if self._compiled_hooks is None:
-            return self._fill_observation(), info
-        if self._rec is None:
-            self._build_compiled()
         self._step_fns.observe(self._rec)
         return self._out.obs.copy(), info
 
     def step(self, action):
-        rec = self._rec
-        if rec is None:  # the Python reference loop (or step() before the first reset)
-            obs, reward, info = self._python_step(action)
-            return self._end_step(obs, reward, info)
-        o = self._out
+        rec, o = self._rec, self._out
+        if rec is None:  # before the first reset: the action's own error first, then the order's
+            self._validate_action(action)
+            raise RuntimeError("step() needs reset() first: the episode has not started or has ended")
         # The fast path: a float array of the right shape (what SB3 and Gymnasium's samplers give); the
-        # compiled step refuses non-finite entries and clips. Anything else gets every check first.
+        # step refuses non-finite entries and clips. Anything else gets every check first.
         if type(action) is np.ndarray and action.dtype.kind == "f" and action.shape == self._action_shape:
             a = action if action.dtype == np.float64 and action.flags.c_contiguous else \
                 np.ascontiguousarray(action, dtype=np.float64)
@@ -927,23 +875,24 @@ class TargetTrackEnv(gym.Env):
         k0 = o.k.item()
         if not self._agent_step(rec, a):
             raise ValueError(f"action contains non-finite values: {a!r}; {self._expected_action()}")
-        diverged, exceeded = o.diverged.item(), o.force_exceeded.item()
-        info = {
-            "time": self.data.time,
-            "x": o.x.copy(), "x_des": o.x_des.copy(), "f": o.f.copy(), "f_des": o.f_des.copy(),
-            "selection": self.delta.copy(),
-            "gains": dict(zip(self._gain_names, self._gain_vector.tolist(), strict=True)),
-            "reward_position": o.reward_position.item(), "reward_force": o.reward_force.item(),
-            "in_contact": o.in_contact.item(), "contact_fraction": o.contact_fraction.item(),
-            "max_normal_force": o.max_normal_force.item(),
-            "diverged": diverged, "force_limit_exceeded": exceeded, "penalty": o.penalty.item(),
-            "remaining_cost": o.remaining_cost.item(),
-        }
-        if self._extra_info:
-            info.update(self._step_info(k0))
+        info = self._info(k0)
         if o.ended[0] or self.render_mode == "human":  # the episode's end (or a window): the general path
             return self._end_step(o.obs.copy(), o.reward.item(), info)
         return o.obs.copy(), o.reward.item(), False, False, info
+
+    def _info(self, k0: int) -> dict[str, Any]:
+        """``info`` of the agent step that began at physics step ``k0`` (the reset's: nothing done yet),
+        read from the step-output record that both loops write. The one place ``info`` is built: the
+        vector env calls it too."""
+        o = self._out
+        info: dict[str, Any] = {"time": self.data.time, "selection": self.delta.copy(),
+                                "gains": dict(zip(self._gain_names, self._gain_vector.tolist(), strict=True))}
+        for key, field, vector in OUT_INFO:
+            value = getattr(o, field)
+            info[key] = value.copy() if vector else value.item()
+        if self._extra_info:
+            info.update(self._step_info(k0))
+        return info
 
     def _end_step(self, obs: np.ndarray, reward: float, info: dict[str, Any]):
         o = self._out
@@ -962,69 +911,6 @@ class TargetTrackEnv(gym.Env):
     def _step_info(self, k0: int) -> dict[str, Any]:
         """Robot-specific ``info`` entries of the agent step that began at physics step ``k0``."""
         return {}
-
-    def _python_step(self, action: Any) -> tuple[np.ndarray, float, dict[str, Any]]:
-        """The reference agent step in Python (``inner_loop="python"``): the tests' oracle for the
-        compiled step."""
-        a = self._validate_action(action)
-        o = self._out
-        if self._k >= self.n_physics or self._diverged or self._force_exceeded:
-            raise RuntimeError("step() needs reset() first: the episode has not started or has ended")
-        self._apply_action(a)
-        k0 = self._k
-        k1 = min(k0 + self.frame_skip, self.n_physics)
-        with np.errstate(all="ignore"):
-            while self._k < k1:
-                self._physics_step()
-        if self.adaptation_obs:
-            adapt.adapt_push(self._adapt_state, self._adapt_hist)
-        pose_norms = masked_norms(self._log["X_e"][k0:k1], self.delta)
-        diverged = self._check_diverged() or bool(pose_norms.max(initial=0.0) > self.max_pose_error)
-        fn_max = float(self._log["normal_force"][k0:k1].max(initial=0.0))
-        penalty = remaining = 0.0
-        if diverged:
-            o.diverged[0] = True
-            r_pos, r_force = 0.0, 0.0
-            penalty = self.divergence_penalty
-            # This step's own errors are not counted (the state is garbage): charge from its start.
-            remaining = self.termination_cost_rate * (self.n_physics - k0) * self.dt_physics
-        else:
-            dt = self.dt_physics
-            e_pos = float(pose_norms.sum())
-            e_force = float(masked_norms(self._log["F_e"][k0:k1], self.force_mask).sum())
-            r_pos = -self.position_weight * dt * e_pos / self.position_scale
-            r_force = -self.force_weight * dt * e_force / self.force_scale
-            if fn_max > self.force_limit:
-                o.force_exceeded[0] = True
-                penalty = self.safety_penalty
-                remaining = self.termination_cost_rate * (self.n_physics - k1) * self.dt_physics
-        reward = r_pos + r_force - penalty - remaining
-        o.total_position[0] += r_pos
-        o.total_force[0] += r_force
-        o.total_penalty[0] += penalty
-        o.total_remaining[0] += remaining
-        o.ended[0] = o.diverged[0] or o.force_exceeded[0] or self._k >= self.n_physics
-        contact = self._log["normal_force"][k0:self._k] > 0.0
-        info = self._info(in_contact=bool(contact.all()) if contact.size else False,
-                          contact_fraction=float(contact.mean()) if contact.size else 0.0)
-        info.update(reward_position=r_pos, reward_force=r_force, max_normal_force=fn_max,
-                    diverged=self._diverged, force_limit_exceeded=self._force_exceeded, penalty=penalty,
-                    remaining_cost=remaining)
-        info.update(self._step_info(k0))
-        return self._fill_observation(), float(reward), info
-
-    def _info(self, *, in_contact: bool, contact_fraction: float) -> dict[str, Any]:
-        """The state part of ``info`` (the Python loop's; the compiled step builds the same keys)."""
-        k = max(self._k - 1, 0)
-        log = self._log
-        return {
-            "time": self.data.time,
-            "x": log["x"][k].copy(), "x_des": log["x_des"][k].copy(),
-            "f": log["f"][k].copy(), "f_des": log["f_des"][k].copy(),
-            "selection": self.delta.copy(),
-            "gains": self.law.gains,
-            "in_contact": in_contact, "contact_fraction": contact_fraction,
-        }
 
     # --------------------------------------------------------- episode data
     def episode_log(self) -> dict[str, np.ndarray]:

@@ -35,11 +35,11 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import mujoco
 
-from tt_envs.jit import cache_root, file_digest, njit, source_digest
+from tt_envs.jit import as_python, cache_root, file_digest, njit, source_digest
 from tt_envs.tasks.kernels import phase_angle
 
 #: ``act.mode`` of each ``action_mode`` keyword value.
@@ -307,12 +307,39 @@ def _prune(keep: Path) -> None:
             shutil.rmtree(other, ignore_errors=True)
 
 
-def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_kernel: Callable) -> CompiledStep:
-    """The compiled step for one robot's hooks and one law's kernel (memoised per process)."""
+def _python_module(hooks: tuple[Callable, ...]) -> ModuleType:
+    """The same template run as plain Python: the reference loop (``inner_loop="python"``)."""
+    text = _step_source("".join(f"{n} = __hooks__[{n!r}]\n" for n in _NAMES))
+    text = text.replace("from tt_envs.jit import njit\n", "from tt_envs.jit import interpreted as njit\n")
+    module = ModuleType(f"tt_envs_step_python_{id(hooks):x}")
+    module.__dict__["__hooks__"] = {n: as_python(fn) for n, fn in zip(_NAMES, hooks, strict=True)}
+    exec(compile(text, str(_TEMPLATE), "exec"), module.__dict__)  # noqa: S102 (our own template)
+    for name, value in list(module.__dict__.items()):
+        module.__dict__[name] = as_python(value)
+    return module
+
+
+def observe_python(rec: Any) -> None:
+    """:func:`observe` as plain Python (the reference loop's)."""
+    _observe.py_func(rec.mj, rec.state, rec.task, rec.act, rec.out, rec.log, rec.cfg, rec.adapt)
+
+
+_PYTHON: dict[tuple[Callable, ...], CompiledStep] = {}
+
+
+def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_kernel: Callable, *,
+              python: bool = False) -> CompiledStep:
+    """The step for one robot's hooks and one law's kernel (memoised per process): compiled, or with
+    ``python=True`` the same source run as plain Python (the reference loop)."""
     key = (sense, pose_error, task_wrench, law_kernel)
-    step = _CACHE.get(key)
+    table = _PYTHON if python else _CACHE
+    step = table.get(key)
     if step is None:
-        module = _step_module(key)
-        step = _CACHE[key] = CompiledStep(agent_step=module.agent_step, observe=observe,
-                                          batch_step=module.batch_step)
+        if python:
+            module = _python_module(key)
+            step = CompiledStep(agent_step=module.agent_step, observe=observe_python, batch_step=module.batch_step)
+        else:
+            module = _step_module(key)
+            step = CompiledStep(agent_step=module.agent_step, observe=observe, batch_step=module.batch_step)
+        table[key] = step
     return step

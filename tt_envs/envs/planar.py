@@ -283,7 +283,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
             contact=contact, tool_body=tool_body, disturbance=dist, disturbance_body=tool_body,
             q_start=q_start, options=opts, offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,
             camera={"lookat": np.array([0.45, 0.0, 0.0]), "distance": 2.2, "azimuth": 90.0, "elevation": -90.0},
-            compiled=None if opts.inner_loop == "python" else (_sense_kernel, _pose_error_kernel, _task_wrench_kernel),
+            hooks=(_sense_kernel, _pose_error_kernel, _task_wrench_kernel),
         )
 
     @staticmethod
@@ -308,16 +308,6 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
 
     def _robot_record(self) -> tuple:
         return PlanarRobot(params=self.arm.params)
-
-    def _sense(self) -> None:
-        planar_sense(self.arm.params, self.data.qpos, self.data.qvel, self._x, self._v, self._J, self._g,
-                     self._tool_pos, self._tool_vel)
-
-    def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-        _pose_error_kernel(None, x_d, x, out)
-
-    def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
-        _task_wrench_kernel(None, f_world, out)
 
     @property
     def observation_layout(self) -> list[tuple[str, int, str]]:

@@ -18,9 +18,7 @@ from tt_envs.linalg import matvec_into
 from tt_envs.robots.puma import (
     PumaArm,
     gravity_from_subtrees,
-    matrix_to_rotvec,
     matrix_to_rotvec_into,
-    rotvec_to_matrix,
     rotvec_to_matrix_into,
 )
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
@@ -291,8 +289,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
             camera={"lookat": np.array([0.3, 0.25, -0.35]), "distance": 2.0, "azimuth": 60.0, "elevation": -20.0},
         )
         self._bind_buffers()
-        if opts.inner_loop == "compiled":
-            self._compiled_hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel)
+        self._hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel)
 
     def _robot_record(self) -> tuple:
         return PumaRobot(site=int(self._tool_site), g_mag=self._g_mag, site_pos=self._site_pos,
@@ -325,37 +322,6 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         self._e_rot = np.zeros(3)
 
     # ------------------------------------------------------------- hooks
-    def _sense(self) -> None:
-        m, d = self.model, self.data
-        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self._tool_site)
-        matvec_into(self._J, d.qvel, self._v)
-        self._x_pos[:] = self._site_pos
-        matrix_to_rotvec(self._Ra, self._x_rot)
-        gravity_from_subtrees(self._axes, self._anchors, self._subtree_com, self._subtree_mass, self._g_mag,
-                              self._g_tmp, self._g)
-        self._tool_pos[:] = self._site_pos
-        self._tool_vel[:] = self._v_lin
-
-    def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-        """Position difference and the rotation vector of ``R_d R_a^T`` (world frame).
-
-        ``R_a`` is the tool's current rotation, sensed with ``x`` (the base class always passes
-        ``x = self._x``); ``R_d`` is rebuilt from ``x_d[3:]`` only when that changes.
-        """
-        out[0], out[1], out[2] = x_d[0] - x[0], x_d[1] - x[1], x_d[2] - x[2]
-        key = self._rd_key
-        if x_d[3] != key[0] or x_d[4] != key[1] or x_d[5] != key[2]:
-            key[0], key[1], key[2] = x_d[3], x_d[4], x_d[5]
-            rotvec_to_matrix(key, self._Rd)
-        np.matmul(self._Rd, self._RaT, out=self._E)
-        e = matrix_to_rotvec(self._E, self._e_rot)
-        out[3], out[4], out[5] = e[0], e[1], e[2]
-
-    def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
-        # A point contact at the tool point: the force itself, no moment about the point.
-        out[0], out[1], out[2] = f_world[0], f_world[1], f_world[2]
-        out[3] = out[4] = out[5] = 0.0
-
     @property
     def observation_layout(self) -> list[tuple[str, int, str]]:
         return list(self._obs_layout)

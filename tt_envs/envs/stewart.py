@@ -368,8 +368,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
             offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,
             camera={"lookat": np.array([0.1, 0.0, 0.6]), "distance": 3.6, "azimuth": 120.0, "elevation": -20.0},
         )
-        if opts.inner_loop == "compiled":
-            self._compiled_hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel)
+        self._hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel)
 
     def _robot_record(self) -> tuple:
         """What the compiled hooks read and write: the Python hooks' buffers, the FK state, views onto
@@ -385,59 +384,6 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
             fk_q=fk._q, fk_res=fk._res, fk_step=fk._step, fk_work=fk._work, fk_tmp=fk._tmp,
             fk_iters=self._fk_iters, fk_resid=self._fk_res, gvec=self._gravity_vec, masses=plat.masses,
             g_A=plat._gA, g_work=plat._gwork, g_wrench=plat._gwrench, B=self._B, dang=self._dang)
-
-    # ------------------------------------------------------------------ hooks
-    def _measure_legs(self) -> None:
-        """Leg lengths and rates as a real platform's encoders read them (home length + slide)."""
-        d = self.data
-        np.add(self.platform.home_lengths, d.qpos[self._slide_qadr], out=self._q_meas)
-        np.take(d.qvel, self._slide_dadr, out=self._qd_meas)
-
-    def _sense(self) -> None:
-        d, plat = self.data, self.platform
-        b = self._platform_body
-        p_true = d.xpos[b]
-        qv = d.qvel
-        self._tool_pos[:] = p_true
-        self._tool_vel[:] = qv[self._free_dadr:self._free_dadr + 3]
-        x, v, Jinv = self._x, self._v, self._Jinv
-        if self.pose_source == "simulator":
-            R = d.xmat[b].reshape(3, 3)
-            plat.sense(p_true, R, Jinv, self._q_kin)
-            x[0:3] = p_true
-            v[0:3] = self._tool_vel
-            np.matmul(R, qv[self._free_dadr + 3:self._free_dadr + 6], out=v[3:6])
-        else:
-            self._measure_legs()
-            fk = self._fk
-            res = fk.solve(self._q_meas)
-            if self._k < self._fk_iters.size:
-                self._fk_iters[self._k] = res.iterations
-                self._fk_res[self._k] = res.residual
-            R = fk.R
-            Jinv[:] = fk.J_inv
-            x[0:3] = fk.p
-            fk.velocity(self._qd_meas, v)
-        euler_xyz_into(R, x[3:6])
-        if self._needs_J:   # HC: J = (J^-1)^-1, an O(n^3) inversion every step
-            jacobian_kernel(Jinv, self._work, self._J)
-        else:
-            self._J[:] = Jinv
-        if self.gravity:
-            plat.gravity_into(x[0:3], R, self._gravity_vec, Jinv, self._g)
-
-    def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-        np.subtract(x_d[0:3], x[0:3], out=out[0:3])
-        dang = self._dang
-        for i in range(3):
-            dang[i] = wrap_angle(x_d[3 + i] - x[3 + i])
-        euler_rate_matrix_into(x[3], x[4], self._B)
-        np.matmul(self._B, dang, out=out[3:6])
-
-    def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
-        # A point contact at H: the force, and no moment about H.
-        out[0:3] = f_world
-        out[3:6] = 0.0
 
     # --------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

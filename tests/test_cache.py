@@ -1,0 +1,148 @@
+"""Compiled once per machine: a fresh process loads the step from numba's disk cache (tt_envs.jit,
+envs/compiled.py), compiles nothing, and gets bit-equal results; a stale or damaged cache is rebuilt."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from tt_envs import jit
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Import, make, reset, step: counts numba's compilations (its "numba:compile" event fires only for a real
+# compile, not for a cache load) and prints the episode's results exactly (float.hex).
+PROBE = textwrap.dedent("""
+    import hashlib, json, sys
+    from numba.core import event
+    with event.install_recorder("numba:compile") as compiles:
+        import gymnasium as gym
+        import numpy as np
+        import tt_envs  # noqa: F401
+        out = {}
+        for env_id in sys.argv[1:]:
+            env = gym.make(env_id, episode_length=0.5)
+            obs, _ = env.reset(seed=3)
+            rng = np.random.default_rng(0)
+            h = hashlib.sha256(obs.tobytes())
+            total = 0.0
+            for _ in range(10):
+                obs, r, term, trunc, info = env.step(rng.uniform(-0.5, 0.5, env.action_space.shape))
+                h.update(obs.tobytes())
+                total += r
+                if term or trunc:
+                    break
+            out[env_id] = [float(total).hex(), h.hexdigest()]
+    starts = [e for e in compiles.buffer if e[1].is_start]
+    print(json.dumps({"compiles": len(starts), "results": out}))
+""")
+
+ENVS = ["TargetTrack-Planar-v0", "TargetTrack-PUMA-v0", "TargetTrack-Stewart-v0"]
+
+
+def _probe(cache_dir: Path, envs: list[str], pythonpath: Path = ROOT) -> dict:
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache_dir), "PYTHONPATH": str(pythonpath)}
+    proc = subprocess.run([sys.executable, "-c", PROBE, *envs], capture_output=True, text=True, env=env,
+                          cwd=pythonpath, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return {**json.loads(proc.stdout.strip().splitlines()[-1]), "stderr": proc.stderr}
+
+
+def test_second_process_compiles_nothing_and_matches_the_first(tmp_path):
+    first = _probe(tmp_path, ENVS)
+    assert first["compiles"] > 0  # an empty cache folder: the first process compiles
+    second = _probe(tmp_path, ENVS)
+    assert second["compiles"] == 0, "a fresh process compiled again: the cache did not apply"
+    assert second["results"] == first["results"]
+    steps = list((tmp_path / "tt-envs" / "steps").glob("*/step_*.py"))
+    assert len(steps) == 3  # one generated step per (robot, law), in NUMBA_CACHE_DIR
+
+
+def test_a_damaged_cache_is_rebuilt_not_trusted(tmp_path):
+    envs = ENVS[:1]
+    first = _probe(tmp_path, envs)
+    damaged = [p for p in tmp_path.rglob("*") if p.suffix in (".nbi", ".nbc")]
+    assert damaged
+    for i, path in enumerate(damaged):  # truncated files and foreign bytes
+        path.write_bytes(path.read_bytes()[:40] if i % 2 else b"not a numba cache file")
+    for step in (tmp_path / "tt-envs" / "steps").glob("*/step_*.py"):
+        step.write_text("raise RuntimeError('a damaged generated step module')\n")
+    second = _probe(tmp_path, envs)
+    assert second["compiles"] > 0 and "unreadable numba cache" in second["stderr"]
+    assert second["results"] == first["results"]
+    third = _probe(tmp_path, envs)  # what the second process wrote back is a valid cache
+    assert third["compiles"] == 0 and third["results"] == first["results"]
+
+
+def test_an_edit_in_another_module_rebuilds_the_step(tmp_path):
+    """numba checks only the timestamp of a function's own file; the step inlines kernels of other
+    modules. Edit a callee (the contact law, in tasks/kernels.py) in a copy of the package: the next
+    process must compile again and see the edit."""
+    copy = tmp_path / "src"
+    shutil.copytree(ROOT / "tt_envs", copy / "tt_envs", ignore=shutil.ignore_patterns("__pycache__"))
+    cache = tmp_path / "cache"
+    envs = ENVS[:1]
+    before = _probe(cache, envs, pythonpath=copy)
+    assert _probe(cache, envs, pythonpath=copy)["compiles"] == 0
+    kernels = copy / "tt_envs" / "tasks" / "kernels.py"
+    text = kernels.read_text()
+    marker = "def contact_force("
+    assert marker in text
+    # Double every contact force: a different physics, from a file the step module does not name.
+    head, tail = text.split(marker, 1)
+    body_end = tail.index("\n@njit")
+    kernels.write_text(head + marker + tail[:body_end] + "\n\n" + textwrap.dedent("""
+        _contact_force_once = contact_force
+
+
+        @njit(cache=True)
+        def contact_force(params, depth, rate, normal, v_tangent, out):
+            fn = _contact_force_once(params, depth, rate, normal, v_tangent, out)
+            for i in range(3):
+                out[i] *= 2.0
+            return 2.0 * fn
+        """) + tail[body_end:])
+    after = _probe(cache, envs, pythonpath=copy)
+    assert after["compiles"] > 0
+    assert after["results"] != before["results"]
+
+
+def test_the_cache_folder_follows_numba_then_the_package_then_the_user(monkeypatch, tmp_path):
+    monkeypatch.setattr(jit.numba.config, "CACHE_DIR", str(tmp_path / "numba"))
+    assert jit.cache_root() == tmp_path / "numba" / "tt-envs"
+    monkeypatch.setattr(jit.numba.config, "CACHE_DIR", "")
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    assert jit.cache_root() == jit._PACKAGE / "__pycache__" / "tt-envs"
+    # A read-only package folder (a wheel in a system site-packages): the user's cache folder.
+    monkeypatch.setattr(jit, "_writable", lambda folder: False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    if sys.platform.startswith("linux"):
+        assert jit.cache_root() == tmp_path / "xdg" / "tt-envs"
+
+
+def test_the_source_digest_covers_every_module_and_only_sources():
+    files = [p for p in jit._PACKAGE.rglob("*.py") if "__pycache__" not in p.parts]
+    assert jit.source_digest() == jit.file_digest(files)
+    assert len(jit.source_digest()) == 64
+
+
+@pytest.mark.parametrize("env_id", ENVS)
+def test_python_reference_loop_compiles_no_step(env_id):
+    """inner_loop="python" runs the step's source as plain Python: no step module is compiled for it."""
+    import gymnasium as gym
+
+    from tt_envs.envs import compiled
+
+    env = gym.make(env_id, inner_loop="python", episode_length=0.1).unwrapped
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    fns = env._step_fns
+    assert not hasattr(fns.agent_step, "overloads")
+    assert fns.observe is compiled.observe_python
