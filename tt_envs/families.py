@@ -59,6 +59,7 @@ from typing import Any
 import numpy as np
 
 from tt_envs import validation as val
+from tt_envs.parameters import check_bound
 
 #: Fields of one record of each feature key, with units (in order).
 FEATURE_KEYS: dict[str, tuple[tuple[str, str], ...]] = {
@@ -273,7 +274,6 @@ def check_feature(key: str, value: Any, limits: FeatureLimits | None = None, *, 
 
 
 def _check_record(key: str, r: dict[str, float], at: str, lim: FeatureLimits, error: type[Exception]) -> None:
-    from tt_envs.scenarios import check_value  # scenarios imports this module
     def refuse(field_: str, allowed: str, reason: str = "") -> None:
         why = f" ({reason})" if reason else ""
         raise error(f"{at}.{field_}={r[field_]!r} is not allowed: must be {allowed}{why}")
@@ -291,10 +291,7 @@ def _check_record(key: str, r: dict[str, float], at: str, lim: FeatureLimits, er
                    "change at the same surface height would put the tool deep into a stiff material at once")
     if key in PATCH_PARAMETER:
         name = PATCH_PARAMETER[key]
-        try:
-            check_value(name, r[name], where=at)
-        except ValueError as exc:
-            raise error(str(exc)) from None
+        check_bound(name, r[name], where=at, error=error)
     if key == "grooves" and not 0.0 < r["depth"] <= MAX_GROOVE_DEPTH:
         refuse("depth", f"> 0 and <= {MAX_GROOVE_DEPTH:g} m", "a deeper recess is a step or a wall, not an edge")
     if key == "force_bursts":

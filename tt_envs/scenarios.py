@@ -1,6 +1,6 @@
 """Task scenarios: the parameters that randomisation draws, their checks, and the held-out sets.
 
-A *scenario* is one value for each name in :data:`PARAMETERS` (the same names on every robot):
+A *scenario* is one value for each name in :data:`~tt_envs.parameters.PARAMETERS` (the same names on every robot):
 
 =========================  =====  ==========================================================
 name                       unit   meaning
@@ -20,7 +20,7 @@ name                       unit   meaning
 
 Noise and bias act on the force the *controller* sees (its force-controlled axes); rewards, logs and
 metrics use the true contact force. Randomisation draws every parameter uniformly from its range with
-the env's ``np_random``, in the order of :data:`PARAMETERS`, then applies the values pinned by
+the env's ``np_random``, in the order of :data:`~tt_envs.parameters.PARAMETERS`, then applies the values pinned by
 ``reset(options={"scenario": {...}})``; pinning one parameter therefore leaves the others' draws as
 they were for that seed.
 
@@ -29,7 +29,7 @@ by value, that no training or tuning run uses (those draw with ``randomize=True`
 
 Validation (one place for pinned values, ``randomize`` ranges and held-out files): a value is a real
 number (``int`` or ``float``; not a string, not a bool), finite, inside its physical range
-(:data:`BOUNDS`, each with its reason) and inside the env's limits (:class:`ScenarioLimits`: below
+(:data:`~tt_envs.parameters.BOUNDS`, each with its reason) and inside the env's limits (:class:`ScenarioLimits`: below
 the force limit, below the Nyquist rate of the physics step, inside the workspace); together, a
 surface moved into the tool must not start the episode above the force limit. A ``randomize`` range
 is checked at its worst case, so a draw never fails at reset; a pinned value is checked against the
@@ -50,52 +50,9 @@ import numpy as np
 from tt_envs import families
 from tt_envs import validation as val
 from tt_envs.families import FAMILIES, FEATURE_KEYS  # noqa: F401  (re-exported)
+from tt_envs.parameters import BOUNDS, PARAMETERS, Bound, check_bound, parameter_label  # noqa: F401  (re-exported)
 from tt_envs.registry import ROBOT_ENV_IDS  # noqa: F401  (re-exported: robot name -> env id)
 from tt_envs.resources import config_dir, config_path
-
-#: Scenario parameter names in draw order, with their unit.
-PARAMETERS: dict[str, str] = {
-    "stiffness": "N/m", "damping": "N s/m", "friction": "-", "sensor_noise": "N", "sensor_bias": "N",
-    "disturbance_amplitude": "N", "disturbance_frequency": "Hz", "trajectory_amplitude": "m",
-    "trajectory_period": "s", "desired_force": "N", "surface_offset": "m",
-}
-
-
-@dataclass(frozen=True)
-class Bound:
-    """The physical range of one parameter that holds on every robot, and why."""
-
-    lo: float = -math.inf
-    hi: float = math.inf
-    lo_open: bool = False
-    hi_open: bool = False
-    reason: str = ""
-
-
-#: Robot-independent bounds. The robot-dependent ones (force limit, workspace, physics step) come
-#: from :class:`ScenarioLimits`.
-BOUNDS: dict[str, Bound] = {
-    "stiffness": Bound(0.0, 1e6, lo_open=True, reason=(
-        "a penalty contact needs k > 0; above 1e6 N/m sqrt(k/m) dt of a 1 kg tool passes 1 at the 1 ms "
-        "physics step and the explicit contact law stops being integrated faithfully")),
-    "damping": Bound(0.0, 1e3, reason=(
-        "above 1e3 N s/m b dt / m of a 1 kg tool passes 1 at the 1 ms physics step: the explicit "
-        "contact damper overshoots instead of damping")),
-    "friction": Bound(0.0, 1.5, reason="Coulomb coefficients of dry contacts lie below about 1.5 (rubber on "
-                                        "concrete is about 1)"),
-    "sensor_noise": Bound(0.0),
-    "sensor_bias": Bound(),
-    "disturbance_amplitude": Bound(0.0),
-    "disturbance_frequency": Bound(0.0),
-    "trajectory_amplitude": Bound(0.0),
-    "trajectory_period": Bound(0.0, 1e4, lo_open=True, reason=(
-        "beyond 1e4 s (about 3 hours) the desired motion of an episode is a constant: set "
-        "trajectory_amplitude=0 for that")),
-    "desired_force": Bound(0.0, lo_open=True, reason="the tool must press on the surface"),
-    "surface_offset": Bound(-0.05, 0.05, reason=(
-        "the surface moves along its normal from where the task starts on it; the shipped ranges are "
-        "+-1 mm (arms) and +-1 cm (platform), beyond 5 cm the start is no longer a contact task")),
-}
 
 #: Default randomisation (``randomize=True``) as multiples of the env's nominal value ("rel") or as
 #: absolute values ("abs"). Relative ranges keep one rule for all robots and trajectories; the surface
@@ -115,7 +72,7 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class ScenarioLimits:
-    """What an env allows beyond :data:`BOUNDS`; ``ScenarioLimits()`` (no env) checks only those.
+    """What an env allows beyond :data:`~tt_envs.parameters.BOUNDS`; ``ScenarioLimits()`` (no env) checks only those.
 
     * ``max_amplitude`` (m): the robot's workspace for the trajectory (the stroke is up to 2 A);
     * ``force_limit`` (N): the contact force that ends an episode. The desired force must stay below
@@ -179,10 +136,8 @@ def check_value(name: str, value: Any, limits: ScenarioLimits | float | None = N
     if not isinstance(name, str) or name not in PARAMETERS:
         raise ScenarioError(f"{where}: unknown scenario parameter {name!r}; allowed: {list(PARAMETERS)} and the "
                             f"family features {list(FEATURE_KEYS)}")
-    b, unit = BOUNDS[name], PARAMETERS[name]
-    label = f"{where} {name}" if where == "scenario" else f"{where}: {name}"
-    v = val.real(label, value, lo=b.lo, hi=b.hi, lo_open=b.lo_open, hi_open=b.hi_open, unit=unit, reason=b.reason,
-                 error=ScenarioError)
+    label = parameter_label(name, where)
+    v = check_bound(name, value, where=where, error=ScenarioError)
     # Robot-dependent limits: each names the env's value it is checked against, and why.
     fl, dt = lim.force_limit, lim.physics_dt
 
