@@ -49,6 +49,9 @@ EVAL_KEYS = ("heldout", "eval_freq", "at_start")
 TUNE_KEYS = ("episodes_per_trial", "sampler", "budget_episodes", "scenarios")
 SAMPLERS = ("cmaes", "tpe")
 SCENARIO_MODES = ("fixed", "fresh")
+#: ``vec_env`` of a training config: the batched env (one process, one compiled threaded step over all
+#: envs; ``agents.vec_env``), SB3's ``SubprocVecEnv`` (a process per env) or ``DummyVecEnv`` (a loop).
+VEC_ENV_KINDS = ("batched", "subproc", "dummy")
 #: Constructor arguments the trainer sets itself (not allowed under ``hyperparameters``).
 RESERVED_HYPERPARAMETERS = ("policy", "env", "policy_kwargs", "seed", "tensorboard_log", "verbose", "device",
                             "_init_setup_model", "action_noise", "replay_buffer_class", "replay_buffer_kwargs",
@@ -272,8 +275,20 @@ def _check_env(env_id: str, env_kwargs: dict[str, Any]) -> None:
     env.close()
 
 
+def load_heldout_set(heldout: str, env_id: str):
+    """``tt_envs.scenarios.load_heldout`` with a check that the set belongs to this env."""
+    from tt_envs.scenarios import load_heldout
+
+    hs = load_heldout(heldout)
+    if hs.env_id != env_id:
+        raise ConfigError(f"eval.heldout={heldout!r} is the held-out set of {hs.env_id}, but the config trains "
+                          f"{env_id}")
+    if not hs.scenarios:
+        raise ConfigError(f"held-out set {heldout!r} has no scenarios")
+    return hs
+
+
 def _check_heldout(heldout: str, env_id: str) -> None:
-    from agents.envs import load_heldout_set
     from tt_envs.scenarios import ScenarioError
 
     try:
@@ -299,8 +314,6 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
     _need(cfg["policy"] in POLICIES, f"policy={cfg['policy']!r} is not allowed; choose one of {list(POLICIES)}")
     for key in ("total_timesteps", "n_envs"):
         _need(_is_int(cfg[key]) and cfg[key] > 0, f"{key}={cfg[key]!r} must be a positive integer")
-    from agents.envs import VEC_ENV_KINDS
-
     _need(cfg["vec_env"] in VEC_ENV_KINDS and isinstance(cfg["vec_env"], str),
           f"vec_env={cfg['vec_env']!r} is not allowed; choose one of {list(VEC_ENV_KINDS)}")
     for key in ("seed", "checkpoint_freq"):

@@ -203,9 +203,9 @@ def candidate_name(point: Mapping[str, Any]) -> str:
 
 def validation_costs(run_dir: Path, n: int) -> list[float]:
     """The run's final model on ``n`` validation scenarios drawn from its training distribution."""
-    from agents.envs import EnvFactory
     from agents.policy import load_trained_policy
     from baselines.runner import rollout
+    from tt_envs.wrappers import EnvFactory
 
     policy = load_trained_policy(run_dir)
     env = EnvFactory(policy.env_id, policy.config["env_kwargs"])()  # with its randomize: the training draw

@@ -1,36 +1,14 @@
-"""Environment factories and vector envs for training and held-out evaluation.
-
-``SubprocVecEnv`` starts its workers with forkserver/spawn, so each worker must be able to rebuild
-its env from a pickled recipe: :class:`EnvFactory` is a plain dataclass (env id, keywords, optional
-scenario list) whose call imports ``tt_envs`` (registering the ids) and makes the env.
-"""
+"""Vector envs for training and held-out evaluation, over :class:`tt_envs.wrappers.EnvFactory` recipes."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 
-
-@dataclass(frozen=True)
-class EnvFactory:
-    """Picklable ``() -> env``: ``gym.make(env_id, **env_kwargs)``, cycled through ``scenarios`` if given."""
-
-    env_id: str
-    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
-    scenarios: Sequence[Mapping[str, Any]] | None = None
-
-    def __call__(self) -> gym.Env:
-        import tt_envs  # noqa: F401  (registers the ids in this process)
-
-        env = gym.make(self.env_id, **dict(self.env_kwargs))
-        if self.scenarios is not None:
-            from tt_envs.wrappers import ScenarioCycle
-
-            env = ScenarioCycle(env, [dict(s) for s in self.scenarios])
-        return env
+from agents.config import VEC_ENV_KINDS
+from tt_envs.wrappers import EnvFactory
 
 
 def env_properties(env_id: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
@@ -76,28 +54,6 @@ def heldout_env_kwargs(env_id: str, train_kwargs: Mapping[str, Any], heldout_kwa
     if episode_level:
         kw["agent_dt"] = env_properties(env_id, kw)["episode_length"]
     return kw
-
-
-def load_heldout_set(heldout: str, env_id: str):
-    """``tt_envs.scenarios.load_heldout`` with a check that the set belongs to this env."""
-    from tt_envs.scenarios import load_heldout
-
-    hs = load_heldout(heldout)
-    if hs.env_id != env_id:
-        from agents.config import ConfigError
-
-        raise ConfigError(f"eval.heldout={heldout!r} is the held-out set of {hs.env_id}, but the config trains "
-                          f"{env_id}")
-    if not hs.scenarios:
-        from agents.config import ConfigError
-
-        raise ConfigError(f"held-out set {heldout!r} has no scenarios")
-    return hs
-
-
-#: ``vec_env`` of a training config: the batched env (one process, one compiled threaded step over all
-#: envs; ``agents.vec_env``), SB3's ``SubprocVecEnv`` (a process per env) or ``DummyVecEnv`` (a loop).
-VEC_ENV_KINDS = ("batched", "subproc", "dummy")
 
 
 def make_vec_env(factories: Sequence[EnvFactory], *, subprocess: bool | None = None, reward_floor: float | None = None,

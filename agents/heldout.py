@@ -24,9 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from agents.envs import EnvFactory, heldout_env_kwargs, load_heldout_set, without_randomize
+from agents.config import load_heldout_set
+from agents.envs import heldout_env_kwargs, without_randomize
 from baselines.policies import NominalPolicy
 from baselines.runner import rollout
+from tt_envs.wrappers import EnvFactory
 
 
 def evaluate_heldout(policy: Any, env_id: str, env_kwargs: Mapping[str, Any], scenarios: list[dict[str, Any]],

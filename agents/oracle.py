@@ -34,7 +34,8 @@ from agents.storage import add_worker_arguments
 def scenario_settings(cfg: dict[str, Any], heldout: str, first: int, *, trials: int, sampler: str, seed: int,
                       eval_seed: int, config_path: str) -> list[Any]:
     """One ``TuneSettings`` per scenario (checks everything before any episode)."""
-    from agents.envs import heldout_env_kwargs, load_heldout_set
+    from agents.config import load_heldout_set
+    from agents.envs import heldout_env_kwargs
     from agents.tune import prepare_settings
 
     try:

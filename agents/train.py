@@ -132,7 +132,8 @@ def check_checkpoint_matches(cfg: dict[str, Any], ckpt) -> None:
 def build_training_env(cfg: dict[str, Any], ckpt) -> Any:
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.envs import EnvFactory, make_vec_env
+    from agents.envs import make_vec_env
+    from tt_envs.wrappers import EnvFactory
 
     venv = make_vec_env([EnvFactory(cfg["env_id"], cfg["env_kwargs"]) for _ in range(cfg["n_envs"])],
                         reward_floor=cfg["reward_floor"], kind=cfg["vec_env"])
@@ -148,7 +149,8 @@ def build_training_env(cfg: dict[str, Any], ckpt) -> Any:
 def build_eval_env(cfg: dict[str, Any], heldout_set) -> Any:
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.envs import EnvFactory, heldout_env_kwargs, make_vec_env
+    from agents.envs import heldout_env_kwargs, make_vec_env
+    from tt_envs.wrappers import EnvFactory
 
     kw = heldout_env_kwargs(cfg["env_id"], cfg["env_kwargs"], heldout_set.env_kwargs)
     venv = make_vec_env([EnvFactory(cfg["env_id"], kw, heldout_set.scenarios)], subprocess=False)
@@ -165,7 +167,7 @@ def train(cfg: dict[str, Any], out: Path, *, resume: bool = False, overwrite: bo
     check_output_dir(out)  # an --out into or under a file, or read-only, fails now, not after training
     heldout_set = None
     if cfg["eval"] is not None:  # checked before anything in OUT is touched
-        from agents.envs import load_heldout_set
+        from agents.config import load_heldout_set
         from tt_envs.scenarios import ScenarioError
 
         try:

@@ -46,8 +46,9 @@ from typing import Any
 import numpy as np
 
 from agents.config import ConfigError, cli_overrides, load_config, yaml_dump
-from agents.envs import EnvFactory, env_properties, without_randomize
+from agents.envs import env_properties, without_randomize
 from agents.storage import add_worker_arguments
+from tt_envs.wrappers import EnvFactory
 
 DEFAULT_EPISODES_PER_TRIAL = 8
 

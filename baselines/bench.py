@@ -486,7 +486,7 @@ def bench_vector(env_id: str, sizes: tuple[int, ...] = VECTOR_SIZES, threads: tu
         if subproc:
             from stable_baselines3.common.vec_env import SubprocVecEnv
 
-            from agents.envs import EnvFactory
+            from tt_envs.wrappers import EnvFactory
 
             venv = SubprocVecEnv([EnvFactory(env_id) for _ in range(n)], start_method="forkserver")
             out["subproc"][str(n)] = _wall_rate(_vector_runner(venv, n, calls, sb3=True), n * calls, rounds)

@@ -247,7 +247,8 @@ def test_saves_are_atomic_and_incomplete_checkpoints_are_skipped(tmp_path):
 
 
 def test_reward_floor_applies_to_the_learner_only():
-    from agents.envs import EnvFactory, make_vec_env
+    from agents.envs import make_vec_env
+    from tt_envs.wrappers import EnvFactory
 
     venv = make_vec_env([EnvFactory("Pendulum-v1")], reward_floor=-0.5)
     monitor = venv.venv  # VecMonitor, below the floor: it records the true rewards

@@ -15,9 +15,10 @@ from stable_baselines3.common.evaluation import evaluate_policy  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize  # noqa: E402
 
 from agents.config import ConfigError, validate  # noqa: E402
-from agents.envs import EnvFactory, make_vec_env  # noqa: E402
+from agents.envs import make_vec_env  # noqa: E402
 from agents.vec_env import BatchedVecEnv  # noqa: E402
 from tests.test_vector import assert_same  # noqa: E402
+from tt_envs.wrappers import EnvFactory  # noqa: E402
 
 ENV_ID = "TargetTrack-PUMA-v0"
 KW = {"episode_length": 0.1, "agent_dt": 0.02, "randomize": True}

@@ -1,8 +1,16 @@
-"""Wrappers over the target-tracking envs."""
+"""Wrappers over the target-tracking envs, and the picklable recipe that builds one.
+
+``SubprocVecEnv`` starts its workers with forkserver/spawn, so each worker must be able to rebuild
+its env from a pickled recipe: :class:`EnvFactory` is a plain dataclass (env id, keywords, optional
+scenario list) that makes the env; unpickling it imports ``tt_envs``, which registers the ids. It lives here,
+at the bottom of the layering, because both the benchmarks (``baselines.bench``) and the training
+code (``agents``) start such workers.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -33,3 +41,18 @@ class ScenarioCycle(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=opts)
         info["scenario_name"] = name
         return obs, info
+
+
+@dataclass(frozen=True)
+class EnvFactory:
+    """Picklable ``() -> env``: ``gym.make(env_id, **env_kwargs)``, cycled through ``scenarios`` if given."""
+
+    env_id: str
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    scenarios: Sequence[Mapping[str, Any]] | None = None
+
+    def __call__(self) -> gym.Env:
+        env = gym.make(self.env_id, **dict(self.env_kwargs))
+        if self.scenarios is not None:
+            env = ScenarioCycle(env, [dict(s) for s in self.scenarios])
+        return env
