@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import yaml
 
-from agents import curves
 from agents.config import load_config
 from agents.stats import bootstrap
 from agents.train import main as train_main
+from studies import curves
 from tests.test_agents_train import EPISODE, short_heldout
 
 REPO = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""tt-headroom (agents/headroom.py): one tiny planar cell run through the CLI, then the identities it must hold
+"""tt-headroom (studies/headroom/): one tiny planar cell run through the CLI, then the identities it must hold
 (warm starts never lose, the best constant is what its gains give on the held-out set, the floor's formula),
 the files, resuming, the table from JSON alone and the checks at the door."""
 
@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 import tt_envs  # noqa: F401
-from agents import headroom as hr
 from agents.tune import run_episode
+from studies.headroom import cells, cli, episodes, report, search
+from tt_envs.families import FAMILIES
 from tt_envs.scenarios import load_heldout
 
 TINY = ["--robots", "planar", "--families", "stationary", "--budget", "12", "--per-trial", "2", "--first", "2",
@@ -25,7 +26,7 @@ TINY = ["--robots", "planar", "--families", "stationary", "--budget", "12", "--p
 @pytest.fixture(scope="module")
 def cell_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("headroom")
-    assert hr.main(["run", *TINY, "--out", str(out)]) == 0
+    assert cli.main(["run", *TINY, "--out", str(out)]) == 0
     return out
 
 
@@ -38,34 +39,34 @@ def _no_simulation(monkeypatch):
     def boom(*_a, **_k):
         raise AssertionError("simulated an episode")
 
-    monkeypatch.setattr(hr, "run_task", boom)
-    monkeypatch.setattr(hr, "run_cell", boom)
+    monkeypatch.setattr(episodes, "run_task", boom)
+    monkeypatch.setattr(cli, "run_cell", boom)
 
 
 def test_map_files_and_fields(cell_dir, cell):
     rows = json.loads((cell_dir / "headroom.json").read_text())
     assert len(rows) == 1
     row = rows[0]
-    for f in hr.MAP_FIELDS:
+    for f in report.MAP_FIELDS:
         assert f in row
     assert (row["robot"], row["family"], row["agent"]) == ("planar", "stationary", None)
-    assert row["best_constant_law"] in hr.LAWS
-    assert set(cell["laws"]) == set(hr.LAWS)  # both laws searched and reported
-    for law in hr.LAWS:
+    assert row["best_constant_law"] in cells.LAWS
+    assert set(cell["laws"]) == set(cells.LAWS)  # both laws searched and reported
+    for law in cells.LAWS:
         d = cell["laws"][law]
         assert len(d["heldout_costs"]) == cell["n_heldout"] == 20
         assert d["episodes"] == 12 and d["attempts"][-1]["curves"][0]["stage"] == "coarse"
         dist = d["attempts"][-1]["edge_distance"]
-        assert set(dist) == set(d["gains"]) and d["edge"] == [g for g, v in dist.items() if v < hr.EDGE_DECADES]
+        assert set(dist) == set(d["gains"]) and d["edge"] == [g for g, v in dist.items() if v < cells.EDGE_DECADES]
         curves = d["attempts"][-1]["curves"]
         eps = [e for c in curves for e in c["episodes"]]
         assert eps == sorted(eps) and eps[-1] == 12  # the budget, exactly
         best = [b for c in curves for b in c["best"]]
         assert all(b1 <= b0 for b0, b1 in zip(best, best[1:], strict=False))  # best-so-far never rises
     # The better law is chosen on validation scenarios of the training distribution, never on the held-out set.
-    objs = {law: cell["laws"][law]["validation_mean"] for law in hr.LAWS}
+    objs = {law: cell["laws"][law]["validation_mean"] for law in cells.LAWS}
     assert cell["best_constant_law"] == min(objs, key=objs.get)
-    assert all(len(cell["laws"][law]["validation_costs"]) == hr.VALIDATION_EPISODES for law in hr.LAWS)
+    assert all(len(cell["laws"][law]["validation_costs"]) == cells.VALIDATION_EPISODES for law in cells.LAWS)
     assert math.isclose(cell["best_constant"], cell["laws"][cell["best_constant_law"]]["heldout_mean"])
     assert len(cell["scenarios"]) == 2
     assert (cell_dir / "headroom.md").read_text().count("| planar | stationary |") == 1
@@ -125,7 +126,7 @@ def test_resume_skips_a_done_cell(cell_dir, monkeypatch, capsys):
     _no_simulation(monkeypatch)
     path = cell_dir / "cells" / "planar-stationary.json"
     before = path.read_bytes()
-    assert hr.main(["run", *[a for a in TINY if a != "--quiet"], "--out", str(cell_dir)]) == 0
+    assert cli.main(["run", *[a for a in TINY if a != "--quiet"], "--out", str(cell_dir)]) == 0
     assert path.read_bytes() == before
     assert "skipped" in capsys.readouterr().err
 
@@ -133,11 +134,11 @@ def test_resume_skips_a_done_cell(cell_dir, monkeypatch, capsys):
 def test_report_from_json_alone(cell_dir, tmp_path, monkeypatch):
     _no_simulation(monkeypatch)
     shutil.copy(cell_dir / "headroom.json", tmp_path / "headroom.json")  # no cell files at all
-    assert hr.main(["report", "--out", str(tmp_path)]) == 0
+    assert cli.main(["report", "--out", str(tmp_path)]) == 0
     assert "| planar | stationary |" in (tmp_path / "headroom.md").read_text()
     assert (tmp_path / "headroom.png").stat().st_size > 1000
     (tmp_path / "headroom.json").write_text("[{\"robot\": \"planar\"}]")
-    assert hr.main(["report", "--out", str(tmp_path)]) == 2
+    assert cli.main(["report", "--out", str(tmp_path)]) == 2
 
 
 def test_agent_fills_the_map(cell_dir, tmp_path, monkeypatch, capsys):
@@ -148,11 +149,11 @@ def test_agent_fills_the_map(cell_dir, tmp_path, monkeypatch, capsys):
     res = tmp_path / "results.json"
     res.write_text(json.dumps({"rows": rows}))
     _no_simulation(monkeypatch)
-    assert hr.main(["agent", "--robot", "planar", "--results", str(res), "--out", str(out)]) == 0
+    assert cli.main(["agent", "--robot", "planar", "--results", str(res), "--out", str(out)]) == 0
     row = json.loads((out / "headroom.json").read_text())[0]
     assert row["agent"] == pytest.approx(np.mean([r["cost"] for r in rows]))
     assert row["agent_first"] == pytest.approx(1.05)
-    assert hr.main(["agent", "--robot", "planar", "--results", str(res), "--method", "tuned", "--out", str(out)]) == 2
+    assert cli.main(["agent", "--robot", "planar", "--results", str(res), "--method", "tuned", "--out", str(out)]) == 2
     assert "--method='tuned' is not in" in capsys.readouterr().err
 
 
@@ -174,7 +175,7 @@ def test_agent_fills_the_map(cell_dir, tmp_path, monkeypatch, capsys):
 ])
 def test_bad_inputs_exit_2_before_any_episode(extra, words, tmp_path, monkeypatch, capsys):
     _no_simulation(monkeypatch)
-    assert hr.main(["run", *TINY, "--out", str(tmp_path), *extra]) == 2
+    assert cli.main(["run", *TINY, "--out", str(tmp_path), *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("tt-headroom: ") and words in err and "\n" not in err
 
@@ -183,7 +184,7 @@ def test_unwritable_out_dir_exits_2(tmp_path, monkeypatch, capsys):
     _no_simulation(monkeypatch)
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    assert hr.main(["run", *TINY, "--out", str(blocker / "sub")]) == 2
+    assert cli.main(["run", *TINY, "--out", str(blocker / "sub")]) == 2
     assert "is not a writable folder" in capsys.readouterr().err
 
 
@@ -195,7 +196,7 @@ def test_rescore_reruns_the_recorded_constants_under_the_current_rule(cell_dir, 
     shutil.copytree(cell_dir, out)
     path = out / "cells" / "planar-stationary.json"
     before = json.loads(path.read_text())
-    assert hr.main(["rescore", "--out", str(out)]) == 0
+    assert cli.main(["rescore", "--out", str(out)]) == 0
     after = json.loads(path.read_text())
     for law, d in before["laws"].items():
         assert after["laws"][law]["heldout_costs"] == d["heldout_costs"]
@@ -206,7 +207,7 @@ def test_rescore_reruns_the_recorded_constants_under_the_current_rule(cell_dir, 
     law = doc["best_constant_law"]
     doc["laws"][law]["heldout_costs"][-1] += 1.0
     path.write_text(json.dumps(doc))
-    assert hr.main(["rescore", "--out", str(out)]) == 2
+    assert cli.main(["rescore", "--out", str(out)]) == 2
     doc["laws"][law]["heldout_costs"][-1] -= 1.0
     path.write_text(json.dumps(doc))
     # The other law made the validation winner on paper: a flip under the current rule is refused.
@@ -214,7 +215,7 @@ def test_rescore_reruns_the_recorded_constants_under_the_current_rule(cell_dir, 
     other = next(x for x in doc["laws"] if x != law)
     doc["best_constant_law"] = other
     path.write_text(json.dumps(doc))
-    assert hr.main(["rescore", "--out", str(out)]) == 2
+    assert cli.main(["rescore", "--out", str(out)]) == 2
 
 
 # ------------------------------------------------------------------ the search pieces, without the env
@@ -226,28 +227,28 @@ def _quadratic(target: np.ndarray):
 
 
 def test_cma_run_keeps_the_budget_and_converges():
-    state = hr.SearchState(per_trial=1)
+    state = search.SearchState(per_trial=1)
     target = np.array([0.7, -1.2, 0.3])
-    curve = hr.cma_run(state, _quadratic(target), np.zeros(3), 0.5, -2.0, 2.0, 203, seed=1, stage="r")
+    curve = search.cma_run(state, _quadratic(target), np.zeros(3), 0.5, -2.0, 2.0, 203, seed=1, stage="r")
     assert curve.trials == len(state.values) <= 203
     assert state.best_value < 1e-3
 
 
 def test_latin_hypercube_is_stratified():
-    pts = hr.latin_hypercube(8, 3, -2.0, 2.0, np.random.default_rng(0))
+    pts = search.latin_hypercube(8, 3, -2.0, 2.0, np.random.default_rng(0))
     assert pts.shape == (8, 3)
     for j in range(3):
         assert sorted(np.floor((pts[:, j] + 2.0) / 0.5).astype(int).tolist()) == list(range(8))
 
 
 def test_distinct_starts_prefer_stable_and_distant_points():
-    st = hr.SearchState(per_trial=1)
+    st = search.SearchState(per_trial=1)
     for x, v, pen in (([0.0, 0.0], 0.1, True), ([1.0, 1.0], 0.2, False), ([1.1, 1.0], 0.25, False),
                       ([-1.0, 0.5], 0.3, False)):
         st.xs.append(np.array(x))
         st.values.append(v)
         st.penalised.append(pen)
-    assert hr.distinct_starts(st, 3, 0.5) == [1, 3]
+    assert search.distinct_starts(st, 3, 0.5) == [1, 3]
 
 
 def test_edge_gain_widens_the_box(monkeypatch):
@@ -257,24 +258,24 @@ def test_edge_gain_widens_the_box(monkeypatch):
         calls.append(decades)
         if len(calls) == 2:  # the widened search starts from the narrower one's best
             assert [list(c) for c in carry] == [[1.95, 0.0]]
-        st = hr.SearchState(per_trial=1)
+        st = search.SearchState(per_trial=1)
         st.xs.append(np.array([decades - 0.05, 0.0]) if len(calls) == 1 else np.array([2.4, 0.0]))
         st.values.append(1.0)
         st.penalised.append(False)
         return st, ["kp", "ki"], {"kp": 1.0, "ki": 1.0}
 
-    monkeypatch.setattr(hr, "search_constant", fake_search)
-    settings = hr.HeadroomSettings(budget=1, per_trial=1, gain_decades=2.0, coarse_fraction=0.25, restarts=1,
-                                   min_distance=0.5, sigma0=0.5, max_widen=2, widen_step=1.0, first=1,
-                                   oracle_trials=1, schedule_trials=1, oracle_sigma=0.3, seed=0, eval_seed=0)
-    ls = hr.best_constant_for_law(None, settings, "hybrid", None, quiet=True)
+    monkeypatch.setattr(cells, "search_constant", fake_search)
+    settings = cells.HeadroomSettings(budget=1, per_trial=1, gain_decades=2.0, coarse_fraction=0.25, restarts=1,
+                                      min_distance=0.5, sigma0=0.5, max_widen=2, widen_step=1.0, first=1,
+                                      oracle_trials=1, schedule_trials=1, oracle_sigma=0.3, seed=0, eval_seed=0)
+    ls = cells.best_constant_for_law(None, settings, "hybrid", None, quiet=True)
     assert calls == [2.0, 3.0] and ls.gain_decades == 3.0 and ls.edge == []
-    assert hr.edge_gains(np.array([1.95, -1.95, 1.0]), ["a", "b", "c"], 2.0) == ["a", "b"]
+    assert cells.edge_gains(np.array([1.95, -1.95, 1.0]), ["a", "b", "c"], 2.0) == ["a", "b"]
 
 
 def test_every_family_has_a_feature():
-    assert set(hr.FAMILIES) <= set(hr.FEATURES)
-    for name, spec in hr.FEATURES.items():
+    assert set(FAMILIES) <= set(episodes.FEATURES)
+    for name, spec in episodes.FEATURES.items():
         assert spec.family == name and spec.scale > 0
 
 

@@ -20,7 +20,7 @@ from tt_envs import resources
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "configs"
-PACKAGES = ("tt_envs", "baselines", "agents")
+PACKAGES = ("tt_envs", "baselines", "agents", "studies")
 
 
 def repo_configs() -> list[str]:
@@ -134,8 +134,8 @@ def test_sdist_and_wheel_carry_configs_assets_and_every_module(tmp_path):
     missing += [n for n in assets + modules if n not in in_wheel]
     assert not missing, f"the wheel lacks {missing}: {hint}"
     # configs/ is installed under tt_envs only (a top-level "configs" package would clash across projects),
-    # and nothing outside the three packages and the metadata ships.
+    # and nothing outside the four packages and the metadata ships.
     tops = {n.split("/")[0] for n in in_wheel}
     assert {t for t in tops if not t.endswith(".dist-info")} == set(PACKAGES), tops
-    for script in ("tt-eval", "tt-bench", "tt-train", "tt-tune"):
+    for script in ("tt-eval", "tt-bench", "tt-train", "tt-tune", "tt-oracle", "tt-sweep", "tt-headroom", "tt-curves"):
         assert f"{script} = " in entry_points

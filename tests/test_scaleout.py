@@ -247,7 +247,7 @@ def short_heldout(tmp_path: Path, n: int = 2) -> Path:
 
 
 def test_oracle_tunes_each_scenario_in_its_own_study(pg_url, tmp_path):
-    from agents.oracle import main as oracle_main
+    from studies.oracle import main as oracle_main
 
     heldout, out = short_heldout(tmp_path), tmp_path / "oracle.json"
     argv = ["--config", str(PUMA), "--heldout", str(heldout), "--first", "2", "--trials", "3", "--sampler", "tpe",
@@ -266,7 +266,7 @@ def test_oracle_tunes_each_scenario_in_its_own_study(pg_url, tmp_path):
 
 
 def test_sweep_trains_each_seed_as_a_trial_and_records_its_run_dir(pg_url, tmp_path, capsys):
-    from agents.sweep import main as sweep_main
+    from studies.sweep import main as sweep_main
 
     runs, heldout = tmp_path / "runs", short_heldout(tmp_path)
     argv = ["--config", str(PUMA), "--seeds", "0", "1", "--runs-dir", str(runs), "--timesteps", "64", "--n-envs", "1",

@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         study, _ = create_or_join(storage, args.study_name, settings, on_create=enqueue_seeds, ignore=NOT_COMPARED)
         n = len(settings["seeds"])
         if args.study_workers > 1:
-            run_local_workers("agents.sweep", argv, args.study_workers, total=n, done=lambda: counts(study).complete,
+            run_local_workers("studies.sweep", argv, args.study_workers, total=n, done=lambda: counts(study).complete,
                               desc=f"tt-sweep {cfg['name']}", quiet=args.quiet)
         else:
             from tqdm import tqdm

@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
                                               ignore=TuneSettings.NOT_COMPARED,
                                               on_create=lambda s, st=st: _enqueue_nominal(st, s))[0])
             total = sum(st.n_trials for st in settings_list)
-            run_local_workers("agents.oracle", argv, args.study_workers, total=total, quiet=args.quiet,
+            run_local_workers("studies.oracle", argv, args.study_workers, total=total, quiet=args.quiet,
                               done=lambda: sum(min(counts(s).complete, st.n_trials)
                                                for s, st in zip(studies, settings_list, strict=True)),
                               desc=f"tt-oracle {settings_list[0].robot}")
