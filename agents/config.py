@@ -164,7 +164,17 @@ def _type_name(value: Any) -> str:
 
 
 def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
+    return val.is_integer(v)
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with NumPy integers made ``int``: the resolved config is written as YAML (a run's
+    ``config.yaml``), whose safe dumper knows no NumPy scalar."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_plain(v) for v in value)
+    return int(value) if val.is_integer(value) and not isinstance(value, int) else value
 
 
 def _is_number(v: Any) -> bool:
@@ -378,7 +388,7 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
 
     if check_env:
         _check_env(cfg["env_id"], cfg["env_kwargs"])
-    return {k: cfg[k] for k in ALLOWED_KEYS}
+    return _plain({k: cfg[k] for k in ALLOWED_KEYS})
 
 
 def load_config(path: str | Path, overrides: Sequence[str] = (), *, check_env: bool = True) -> dict[str, Any]:

@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.config import ConfigError
+from tt_envs import validation as val
 
 #: Study user attr holding the settings every joining worker must share.
 SETTINGS_ATTR = "tt_settings"
@@ -178,12 +179,12 @@ def open_storage(spec: StorageSpec | str, *, heartbeat_interval: int = DEFAULT_H
 
     if isinstance(spec, str):
         spec = parse_storage(spec)
-    if not (isinstance(heartbeat_interval, int) and heartbeat_interval >= 1):
+    if not (val.is_integer(heartbeat_interval) and heartbeat_interval >= 1):
         raise StorageError(f"--heartbeat-interval={heartbeat_interval!r} must be an integer >= 1 (seconds)")
-    if grace_period is not None and not (isinstance(grace_period, int) and grace_period > heartbeat_interval):
+    if grace_period is not None and not (val.is_integer(grace_period) and grace_period > heartbeat_interval):
         raise StorageError(f"--grace-period={grace_period!r} must be an integer > the heartbeat interval "
                            f"({heartbeat_interval} s)")
-    if max_retry is not None and not (isinstance(max_retry, int) and max_retry >= 0):
+    if max_retry is not None and not (val.is_integer(max_retry) and max_retry >= 0):
         raise StorageError(f"--max-retry={max_retry!r} must be an integer >= 0")
     retry_cls, cb_keyword = _heartbeat_classes()
     with warnings.catch_warnings():

@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 from typing import NoReturn
 
-from tt_envs.validation import one_line
+from tt_envs.validation import is_integer, one_line
 
 
 class OutputDirError(ValueError):
@@ -34,8 +34,14 @@ def fail(prog: str, message: object) -> int:
     return 2
 
 
-def non_negative_int(text: str) -> int:
-    """argparse type: an integer >= 0 (a seed, a count)."""
+def non_negative_int(text: str | int) -> int:
+    """argparse type: an integer >= 0 (a seed, a count). ``main(argv)`` called from Python may pass the
+    number itself: an int or a NumPy integer, never a bool or a float (:func:`tt_envs.validation.is_integer`)."""
+    if not isinstance(text, str):
+        if not is_integer(text):
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer (int or NumPy integer, not a bool or a "
+                                             "float)")
+        text = str(int(text))
     try:
         value = int(text)
     except ValueError:

@@ -34,7 +34,9 @@ def is_real(value: Any) -> bool:
 
 
 def is_integer(value: Any) -> bool:
-    """An ``int`` (numpy's too), not a ``bool``; ``2.0`` is not an integer here (a count is written as one)."""
+    """The one integer rule of every keyword, config value and CLI number: an ``int`` or a NumPy integer
+    (``np.int64(5)``, what arithmetic on arrays hands back), never a ``bool`` (``True`` is an int to
+    Python) nor ``np.bool_``, never a float (``5.0`` neither: a count is written as one)."""
     if isinstance(value, bool) or type(value).__name__ == "bool_":
         return False
     return isinstance(value, numbers.Integral)
@@ -72,7 +74,8 @@ def integer(where: str, value: Any, *, lo: int | None = None, hi: int | None = N
             error: ErrorType = ValueError) -> int:
     """``value`` as an int if it is an integer in ``[lo, hi]``; otherwise raise naming it."""
     if not is_integer(value):
-        raise error(f"{where}={value!r} is not allowed: must be an integer, got {type(value).__name__}")
+        raise error(f"{where}={value!r} is not allowed: must be an integer (int or NumPy integer, not a bool or a "
+                    f"float), got {type(value).__name__}")
     v = int(value)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
         rng = " and ".join(p for p in ((f">= {lo}" if lo is not None else ""), (f"<= {hi}" if hi is not None else ""))

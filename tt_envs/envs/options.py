@@ -17,6 +17,8 @@ from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field, fields, replace
 from typing import Any
 
+from tt_envs.validation import is_integer
+
 #: ``action_mode`` values: what the action drives (see the robots' Action Space sections).
 ACTION_MODES = ("gains", "residual", "torque")
 INNER_LOOPS = ("compiled", "python")
@@ -88,7 +90,8 @@ class SharedOptions:
         opts = replace(cls(), **dict(defaults or {}))
         opts = replace(opts, **dict(given))
         opts._check()
-        return opts
+        # A NumPy integer is allowed in; the env sizes its buffers and its spaces with the Python int.
+        return replace(opts, obs_history=int(opts.obs_history))
 
     def _check(self) -> None:
         _choice("action_mode", self.action_mode, ACTION_MODES)
@@ -111,10 +114,9 @@ class SharedOptions:
                              "laws of the other modes always add g(q), as the paper's do")
         if not isinstance(self.adaptation_obs, bool):
             raise ValueError(f"adaptation_obs={self.adaptation_obs!r} must be True or False")
-        if isinstance(self.obs_history, bool) or not isinstance(self.obs_history, int) or not \
-                0 <= self.obs_history <= MAX_OBS_HISTORY:
-            raise ValueError(f"obs_history={self.obs_history!r} must be an integer in 0..{MAX_OBS_HISTORY} (agent "
-                             "steps of the adapt block)")
+        if not is_integer(self.obs_history) or not 0 <= self.obs_history <= MAX_OBS_HISTORY:
+            raise ValueError(f"obs_history={self.obs_history!r} must be an integer (int or NumPy integer, not a bool "
+                             f"or a float) in 0..{MAX_OBS_HISTORY} (agent steps of the adapt block)")
         if self.obs_history > 0 and not self.adaptation_obs:
             raise ValueError(f"obs_history={self.obs_history!r} needs adaptation_obs=True (it stacks that block)")
         if self.gain_rate_limit is not None:

@@ -45,6 +45,7 @@ import numpy as np
 from numba import njit
 
 from tt_envs.linalg import invert_into, solve_into
+from tt_envs.validation import is_integer
 
 GRAVITY = 9.81
 
@@ -505,8 +506,9 @@ class ForwardKinematics:
     def __init__(self, platform: StewartPlatform, tol: float = 1e-12, max_iter: int = 20):
         if not (tol > 0 and math.isfinite(tol)):
             raise ValueError(f"fk_tolerance={tol!r} must be a finite number > 0 (m)")
-        if not (isinstance(max_iter, int) and max_iter >= 1):
-            raise ValueError(f"fk_max_iterations={max_iter!r} must be an integer >= 1")
+        if not (is_integer(max_iter) and max_iter >= 1):
+            raise ValueError(f"fk_max_iterations={max_iter!r} must be an integer >= 1 (int or NumPy integer, not a "
+                             "bool or a float)")
         self.platform = platform
         self.tol = float(tol)
         self.max_iter = int(max_iter)
