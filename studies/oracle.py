@@ -34,7 +34,8 @@ from agents.storage import add_worker_arguments
 def scenario_settings(cfg: dict[str, Any], heldout: str, first: int, *, trials: int, sampler: str, seed: int,
                       eval_seed: int, config_path: str) -> list[Any]:
     """One ``TuneSettings`` per scenario (checks everything before any episode)."""
-    from agents.envs import heldout_env_kwargs, load_heldout_set
+    from agents.config import load_heldout_set
+    from agents.envs import heldout_env_kwargs
     from agents.tune import prepare_settings
 
     try:
@@ -141,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
                                               ignore=TuneSettings.NOT_COMPARED,
                                               on_create=lambda s, st=st: _enqueue_nominal(st, s))[0])
             total = sum(st.n_trials for st in settings_list)
-            run_local_workers("agents.oracle", argv, args.study_workers, total=total, quiet=args.quiet,
+            run_local_workers("studies.oracle", argv, args.study_workers, total=total, quiet=args.quiet,
                               done=lambda: sum(min(counts(s).complete, st.n_trials)
                                                for s, st in zip(studies, settings_list, strict=True)),
                               desc=f"tt-oracle {settings_list[0].robot}")
