@@ -61,6 +61,7 @@ from numba.typed import List as TypedList
 from tt_envs.envs.base import OUT_INFO, TargetTrackEnv
 from tt_envs.envs.records import Batch, batch_slot
 from tt_envs.registry import robot as find_robot
+from tt_envs.validation import is_integer
 
 __all__ = ["PlanarVectorEnv", "PumaVectorEnv", "StewartVectorEnv", "TargetTrackVectorEnv", "max_threads"]
 
@@ -164,8 +165,7 @@ class StepTeam:
 
 
 def _check_count(name: str, value: Any, hi: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1 or (hi is not None
-                                                                                            and value > hi):
+    if not is_integer(value) or value < 1 or (hi is not None and value > hi):
         allowed = "an integer >= 1" + ("" if hi is None else f" and <= {hi} (numba's threads, NUMBA_NUM_THREADS)")
         raise ValueError(f"{name}={value!r} is not allowed; use {allowed}")
     return int(value)

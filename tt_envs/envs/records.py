@@ -30,6 +30,7 @@ from numba.experimental import structref
 
 from tt_envs.envs.mjc import MjFunctions
 from tt_envs.jit import njit
+from tt_envs.validation import is_integer
 
 Array = np.ndarray
 
@@ -207,9 +208,10 @@ class Batch:
     """
 
     def __init__(self, size: int = 1, index: int = 0):
-        if not (isinstance(size, int) and size >= 1 and 0 <= index < size):
-            raise ValueError(f"Batch(size={size!r}, index={index!r}) needs size >= 1 and 0 <= index < size")
-        self.size, self.index = size, index
+        if not (is_integer(size) and is_integer(index) and size >= 1 and 0 <= index < size):
+            raise ValueError(f"Batch(size={size!r}, index={index!r}) needs integers with size >= 1 and "
+                             "0 <= index < size")
+        self.size, self.index = int(size), int(index)
         self.arrays: dict[str, np.ndarray] = {}
 
     def row(self, index: int) -> Batch:
@@ -220,7 +222,7 @@ class Batch:
 
     def zeros(self, name: str, shape: tuple[int, ...] | int, dtype: Any = np.float64) -> np.ndarray:
         """This env's row of a new (or the batch's shared) ``(size, *shape)`` buffer ``name``."""
-        shape = (shape,) if isinstance(shape, int) else tuple(shape)
+        shape = (shape,) if is_integer(shape) else tuple(shape)
         full = self.arrays.get(name)
         if full is None:
             full = self.arrays[name] = _padded_zeros(self.size, shape, dtype)
