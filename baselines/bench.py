@@ -41,7 +41,8 @@ from tqdm import tqdm
 import tt_envs
 from baselines.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from tt_envs.control import kernels
-from tt_envs.control.laws import HybridControl, TargetTrackingParallel, TargetTrackingSerial, _Law
+from tt_envs.control.laws import HybridControl, TargetTrackingSerial, _Law
+from tt_envs.control.table import ControllerSpec
 from tt_envs.envs.base import ACTION_MODES
 
 CONTROLLERS = ("hybrid", "target_tracking")
@@ -85,11 +86,14 @@ def law_kernel_seconds(law: _Law, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarra
     return best
 
 
+def _nominal_law(spec: ControllerSpec, windup_limit: float) -> _Law:
+    """A controller-table row's law with its nominal gains and the benchmark's anti-windup bound."""
+    return spec.law(spec.selection, spec.nominal_gains, windup_limit=windup_limit, **spec.law_options)
+
+
 def _serial_cost_laws(env: Any, module: Any, windup_hc: float, windup_tt: float) -> dict[str, Any]:
-    hc = HybridControl(module.SELECTIONS["hybrid"], module.NOMINAL_GAINS["hybrid"], windup_limit=windup_hc)
-    tt = TargetTrackingSerial(module.SELECTIONS["target_tracking"], module.NOMINAL_GAINS["target_tracking"],
-                              windup_limit=windup_tt, axis_weights=module.TT_AXIS_WEIGHTS)
-    return {"hybrid": (hc, env._J), "target_tracking": (tt, env._J)}
+    return {name: (_nominal_law(module.CONTROLLERS[name], windup), env._J)
+            for name, windup in (("hybrid", windup_hc), ("target_tracking", windup_tt))}
 
 
 def _stewart_cost_laws(env: Any) -> dict[str, Any]:
@@ -102,9 +106,7 @@ def _stewart_cost_laws(env: Any) -> dict[str, Any]:
     plat = env.platform
     p, R = env._x[0:3].copy(), rotation_xyz(env._x[3:6])
     Jinv, J, q, work = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros(6), np.zeros((6, 6))
-    sel = np.array(st.PAPER_SELECTION)
-    tt = TargetTrackingParallel(sel, st.NOMINAL_GAINS["target_tracking"], windup_limit=st.WINDUP_LIMIT)
-    hc = HybridControl(sel, st.NOMINAL_GAINS["hybrid"], windup_limit=st.WINDUP_LIMIT)
+    tt, hc = (_nominal_law(st.CONTROLLERS[name], st.WINDUP_LIMIT) for name in ("target_tracking", "hybrid"))
     args = (env._X_e, env._V_e, env._F_e, env.desired_force, env._g, env.dt_physics)
     tau = np.zeros(6)
 

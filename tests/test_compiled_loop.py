@@ -5,10 +5,11 @@ import numpy as np
 import pytest
 
 import tt_envs  # noqa: F401
+from tt_envs.envs import planar
 
 CASES = [
     ("TargetTrack-Planar-v0", c, dict(surface="ramp", ramp_start=0.0, disturbance="force", friction=0.2))
-    for c in ("target_tracking", "hybrid", "position", "force")
+    for c in planar.CONTROLLERS
 ] + [("TargetTrack-PUMA-v0", c, dict(friction=0.2)) for c in ("target_tracking", "hybrid")] + [
     # Both pose sources and both laws; gravity (with its compensation) and friction on in some.
     ("TargetTrack-Stewart-v0", "target_tracking", dict(pose_source="fk")),

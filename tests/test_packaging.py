@@ -35,7 +35,7 @@ def repo_modules() -> list[str]:
 
 def test_every_config_file_is_reachable_through_the_accessor():
     names = repo_configs()
-    assert len(names) >= 12  # 3 suites, 2 gains, 3 held-out sets, 4 training configs
+    assert len(names) >= 10  # 3 suites, 3 held-out sets, 4 training configs
     assert resources.config_files() == names
     for name in names:
         path = resources.config_path(name)

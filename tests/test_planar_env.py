@@ -10,12 +10,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import tt_envs  # noqa: F401
-from tt_envs.envs.planar import ACTION_GAINS, NOMINAL_GAINS, PlanarWallEnv
-
-CONTROLLERS = ["target_tracking", "hybrid", "position", "force"]
+from tt_envs.envs.planar import CONTROLLERS, PlanarWallEnv
 
 
-@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("controller", list(CONTROLLERS))
 def test_gymnasium_and_sb3_checkers_pass(controller):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -37,14 +35,14 @@ def test_action_zero_is_exactly_the_nominal_controller_and_one_is_a_decade():
     env = PlanarWallEnv(controller="hybrid", episode_length=0.1, gain_decades=1.0)
     env.reset(seed=0)
     env.step(np.zeros(5))
-    assert env.law.gains == NOMINAL_GAINS["hybrid"]
+    assert env.law.gains == CONTROLLERS["hybrid"].nominal_gains
     env.step(np.array([1.0, -1.0, 0.0, 0.5, 0.0]))
-    k0 = NOMINAL_GAINS["hybrid"]
+    k0 = CONTROLLERS["hybrid"].nominal_gains
     assert env.law.gains["kp"] == pytest.approx(10 * k0["kp"])
     assert env.law.gains["ki"] == pytest.approx(0.1 * k0["ki"])
     assert env.law.gains["c1"] == pytest.approx(math.sqrt(10) * k0["c1"])
     env_f = PlanarWallEnv(controller="force")
-    assert env_f.action_space.shape == (len(ACTION_GAINS["force"]),)
+    assert env_f.action_space.shape == (len(CONTROLLERS["force"].action_gains),)
 
 
 def _run(env, actions):

@@ -1,26 +1,21 @@
-"""TargetTrack-PUMA-v0 through the Gymnasium API: checkers, conventions, determinism, gains file."""
+"""TargetTrack-PUMA-v0 through the Gymnasium API: checkers, conventions, determinism, the paper's gains."""
 
 import math
 import pickle
-from pathlib import Path
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
-import yaml
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import tt_envs  # noqa: F401
 from baselines.bench import controller_cost
-from tt_envs.envs.puma import ACTION_GAINS, NOMINAL_GAINS, Q_START, PumaWallEnv
+from tt_envs.envs.puma import CONTROLLERS, Q_START, PumaWallEnv
 from tt_envs.robots.puma import PumaArm, matrix_to_rotvec, rotation
 
-CONTROLLERS = ["target_tracking", "hybrid", "position", "force"]
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
-
-@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("controller", list(CONTROLLERS))
 def test_gymnasium_and_sb3_checkers_pass(controller):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -30,13 +25,11 @@ def test_gymnasium_and_sb3_checkers_pass(controller):
     env.close()
 
 
-def test_gains_file_equals_the_env_nominal_gains():
-    data = yaml.safe_load((CONFIGS / "gains" / "puma.yaml").read_text())
-    assert data["env_id"] == "TargetTrack-PUMA-v0"
-    for law in ("hybrid", "target_tracking"):
-        assert {k: float(v) for k, v in data[law].items()} == NOMINAL_GAINS[law]
+def test_nominal_gains_are_the_papers():
+    hc, tt = CONTROLLERS["hybrid"].nominal_gains, CONTROLLERS["target_tracking"].nominal_gains
+    assert hc == {"kp": 6.0e3, "ki": 3.0e2, "kd": 4.0e2, "c1": 1.67e-2, "c2": 3.33e-3}   # Fig. 6's caption
+    assert tt == {"kp": 1.0e2, "ki": 1.0, "kd": 2.0e-1, "c1": 2.0e3, "c2": 1.0e1}        # Fig. 7's caption
     # The paper's own check (docs/design.md, Control laws): HC's force-loop gains are TT's.
-    hc, tt = NOMINAL_GAINS["hybrid"], NOMINAL_GAINS["target_tracking"]
     assert hc["kp"] * hc["c1"] == pytest.approx(tt["kp"], rel=3e-3)  # 100.2
     assert hc["ki"] * hc["c2"] == pytest.approx(tt["ki"], rel=3e-3)  # 0.999
 
@@ -92,14 +85,14 @@ def test_action_zero_is_exactly_the_nominal_controller_and_one_is_a_decade():
     env = PumaWallEnv(controller="target_tracking", episode_length=0.1)
     env.reset(seed=0)
     env.step(np.zeros(5))
-    assert env.law.gains == NOMINAL_GAINS["target_tracking"]
+    assert env.law.gains == CONTROLLERS["target_tracking"].nominal_gains
     env.step(np.array([1.0, -1.0, 0.0, 0.5, 0.0]))
-    k0 = NOMINAL_GAINS["target_tracking"]
+    k0 = CONTROLLERS["target_tracking"].nominal_gains
     assert env.law.gains["kp"] == pytest.approx(10 * k0["kp"])
     assert env.law.gains["ki"] == pytest.approx(0.1 * k0["ki"])
     assert env.law.gains["c1"] == pytest.approx(math.sqrt(10) * k0["c1"])
-    for c, names in ACTION_GAINS.items():
-        assert PumaWallEnv(controller=c).action_space.shape == (len(names),)
+    for c, spec in CONTROLLERS.items():
+        assert PumaWallEnv(controller=c).action_space.shape == (len(spec.action_gains),)
 
 
 def _run(env, actions):

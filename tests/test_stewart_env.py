@@ -1,4 +1,4 @@
-"""TargetTrack-Stewart-v0: API checkers, keywords, gains file, and the paper's 12 s experiment.
+"""TargetTrack-Stewart-v0: API checkers, keywords, nominal gains, and the paper's 12 s experiment.
 
 The two full episodes (TT with the paper's gains, HC with ours) run once per module and feed the
 experiment tests: loop closure under the contact load, J^-1 against the simulated leg rates,
@@ -6,23 +6,18 @@ steady-state force and x tracking, and the paper's ordering (HC beats TT, Table 
 """
 
 import pickle
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
-import yaml
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import tt_envs  # noqa: F401
 from baselines.bench import controller_cost
-from tt_envs.envs.stewart import ACTION_GAINS, NOMINAL_GAINS, StewartPlaneEnv
-
-CONTROLLERS = ["target_tracking", "hybrid", "position"]
-GAINS_FILE = Path(__file__).resolve().parents[1] / "configs" / "gains" / "stewart.yaml"
+from tt_envs.envs.stewart import CONTROLLERS, StewartPlaneEnv
 
 
-@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("controller", list(CONTROLLERS))
 def test_gymnasium_and_sb3_checkers_pass(controller):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -32,25 +27,24 @@ def test_gymnasium_and_sb3_checkers_pass(controller):
     env.close()
 
 
-def test_gains_file_equals_the_env_nominal_gains():
-    data = yaml.safe_load(GAINS_FILE.read_text())
-    assert data.pop("robot") == "stewart" and data.pop("env_id") == "TargetTrack-Stewart-v0" and data.pop("source")
-    assert set(data) == set(NOMINAL_GAINS)
-    for name, gains in data.items():
-        assert gains == NOMINAL_GAINS[name], name
+def test_nominal_gains():
     # The paper's c_F = -0.05 is written with the reaction force: ours is +0.05.
-    assert NOMINAL_GAINS["target_tracking"] == {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c_f": 0.05}
+    assert CONTROLLERS["target_tracking"].nominal_gains == {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c_f": 0.05}
+    # HC keeps TT's position loop; its force loop matches TT's at home: c1 = c2 = 0.05 * sum_i w_iz^2.
+    assert CONTROLLERS["hybrid"].nominal_gains == {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c1": 0.235, "c2": 0.235}
+    assert CONTROLLERS["position"].nominal_gains == CONTROLLERS["hybrid"].nominal_gains
 
 
 def test_action_zero_is_nominal_and_action_layout_per_controller():
     env = StewartPlaneEnv(controller="target_tracking", episode_length=0.1)
     env.reset(seed=0)
     env.step(np.zeros(4))
-    assert env.law.gains == NOMINAL_GAINS["target_tracking"]
+    assert env.law.gains == CONTROLLERS["target_tracking"].nominal_gains
     env.step(np.array([1.0, 0.0, -1.0, 0.5]))
     assert env.law.gains["kp"] == pytest.approx(1000.0) and env.law.gains["kd"] == pytest.approx(1.0)
     for c in CONTROLLERS:
-        assert StewartPlaneEnv(controller=c, episode_length=0.1).action_space.shape == (len(ACTION_GAINS[c]),)
+        shape = StewartPlaneEnv(controller=c, episode_length=0.1).action_space.shape
+        assert shape == (len(CONTROLLERS[c].action_gains),)
 
 
 @pytest.mark.parametrize("kwargs, exc, match", [

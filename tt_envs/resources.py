@@ -1,4 +1,4 @@
-"""The YAML files the package ships: paper suites, gains, held-out sets and training configs.
+"""The YAML files the package ships: paper suites, held-out sets and training configs.
 
 They live in the repository's top-level ``configs/`` (the layout the README shows) and are installed
 as the package ``tt_envs.configs`` (``package-dir`` in pyproject.toml), so a wheel, a plain
@@ -8,7 +8,7 @@ nothing in the package looks for them relative to the source tree. Names are rel
 
     config_path("heldout/puma.yaml")     # Path of the shipped file
     open_config("puma.yaml").read()      # its text
-    config_files()                       # ["gains/puma.yaml", ..., "train/stewart_gains.yaml"]
+    config_files()                       # ["heldout/planar-force_bursts.yaml", ..., "train/stewart_gains.yaml"]
     user_path("configs/train/puma_gains.yaml")   # a path a user typed (see there)
 """
 

@@ -1,7 +1,8 @@
 """The step loop shared by every robot: controller + penalty contact + MuJoCo at 1 kHz.
 
-A robot module subclasses :class:`TargetTrackEnv`, builds its model, surface, trajectory and law, and
-implements three small hooks that the inner loop calls every physics step:
+A robot module subclasses :class:`TargetTrackEnv`, builds its model, surface and trajectory, gets its
+law from its controller table (:meth:`TargetTrackEnv._build_controller`), and implements three small
+hooks that the inner loop calls every physics step:
 
 * :meth:`_sense` fills the task pose ``_x``, task velocity ``_v``, Jacobian ``_J`` (or inverse
   Jacobian for parallel robots), gravity torques ``_g`` and the tool point's world position and
@@ -17,6 +18,7 @@ from __future__ import annotations
 import math
 import textwrap
 from collections.abc import Mapping, Sequence
+from types import MappingProxyType
 from typing import Any
 
 import gymnasium as gym
@@ -25,7 +27,7 @@ import numpy as np
 from gymnasium import spaces
 
 from tt_envs import families, scenarios
-from tt_envs.control.laws import _Law
+from tt_envs.control.table import Controller, ControllerSpec, JacobianKind
 from tt_envs.envs import adapt
 from tt_envs.envs.options import ACTION_MODES, SharedOptions, argument_rows, positive
 from tt_envs.envs.records import Batch, StepRecord, record, take_batch_slot
@@ -90,15 +92,18 @@ class TargetTrackEnv(gym.Env):
 
     #: Task axis names, e.g. ``("x", "y", "theta")``; set by the subclass.
     axis_names: tuple[str, ...] = ()
+    #: The robot's controller table, keyword -> row (:mod:`tt_envs.control.table`); set by the subclass.
+    controllers: Mapping[str, ControllerSpec] = MappingProxyType({})
+    #: Controller keywords the robot refuses on purpose, with the reason (``{allowed}`` is filled in).
+    refused_controllers: Mapping[str, str] = MappingProxyType({})
+    #: What the robot's ``_sense`` can hand a law as ``J`` (``ControllerSpec.jacobian``).
+    jacobians: tuple[JacobianKind, ...] = ("J",)
 
     def __init__(
         self,
         *,
         model: mujoco.MjModel,
-        delta: np.ndarray,
-        law: _Law,
-        nominal_gains: Mapping[str, float],
-        action_gains: Sequence[str],
+        controller: Controller,
         trajectory: AxisTrajectory,
         desired_force: np.ndarray,
         surface: Plane,
@@ -114,22 +119,19 @@ class TargetTrackEnv(gym.Env):
         offset_range: tuple[float, float] = (0.0, 0.0),
         max_amplitude: float = math.inf,
     ):
-        """The robot builds the model, law, task pieces and hooks; ``options`` are the shared
-        keywords (:class:`~tt_envs.envs.options.SharedOptions`, already checked)."""
+        """The robot builds the model, controller (:meth:`_build_controller`), task pieces and hooks;
+        ``options`` are the shared keywords (:class:`~tt_envs.envs.options.SharedOptions`, already checked)."""
         self.options = opts = options
         self.model = model
         self.data = mujoco.MjData(model)
         self.dt_physics = float(model.opt.timestep)
-        self.delta = np.asarray(delta, dtype=float)
+        self.delta = np.asarray(controller.delta, dtype=float)
         self.force_mask = 1.0 - self.delta
         self.n_task = self.delta.size
         self.n_u = model.nu
-        self.law = law
-        self.nominal_gains = {k: float(nominal_gains[k]) for k in law.gain_names}
-        bad = [g for g in action_gains if g not in self.nominal_gains]
-        if bad:
-            raise ValueError(f"action gains {bad} are not gains of {law.name}: {list(law.gain_names)}")
-        self.action_gains = tuple(action_gains)
+        self.law = law = controller.law
+        self.nominal_gains = {k: float(controller.nominal_gains[k]) for k in law.gain_names}
+        self.action_gains = controller.action_gains
         self.trajectory = trajectory
         self.desired_force = np.asarray(desired_force, dtype=float)
         self.surface = surface
@@ -418,6 +420,27 @@ class TargetTrackEnv(gym.Env):
         if opts.physics_dt > limit:
             raise ValueError(f"physics_dt={opts.physics_dt!r} is {why}; use <= {limit} s")
         return opts
+
+    def _build_controller(self, controller: Any, opts: SharedOptions) -> Controller:
+        """The controller the ``controller`` keyword names, from the robot's table (``controllers``):
+        a name outside it is refused naming the allowed ones (or with the robot's reason, for one it
+        refuses on purpose); the nominal gains take the ``gains`` keyword's overrides. Sets
+        ``self.controller``. Call right after :meth:`_accept_keywords`."""
+        table = self.controllers
+        reason = self.refused_controllers.get(controller) if isinstance(controller, str) else None
+        if reason is not None:
+            raise ValueError(reason.format(allowed=list(table)))
+        check_choice("controller", controller, list(table))
+        spec = table[controller]
+        if spec.jacobian not in self.jacobians:
+            raise ValueError(f"controller={controller!r}: its law takes {spec.jacobian}, which "
+                             f"{type(self).__name__} does not compute (it gives {list(self.jacobians)})")
+        delta = np.array(spec.selection)
+        nominal = self._merged_gains(spec.nominal_gains, opts.gains)
+        self.controller = controller
+        return Controller(name=controller, spec=spec, law=spec.make_law(delta, nominal, opts.desired_force),
+                          delta=delta, nominal_gains=nominal, action_gains=spec.action_gains,
+                          jacobian=spec.jacobian)
 
     def _merged_gains(self, nominal: Mapping[str, float], gains: Mapping[str, Any] | None) -> dict[str, float]:
         """The controller's nominal gains with the ``gains`` keyword's overrides (names checked)."""

@@ -37,7 +37,7 @@ def _opt(default: Any, doc: str, shown: str | None = None) -> Any:
 class SharedOptions:
     """Keywords with one meaning on every robot (defaults: the robot may override them)."""
 
-    gains: dict[str, float] | None = _opt(None, "dict overriding nominal gains (names as in ``NOMINAL_GAINS``)")
+    gains: dict[str, float] | None = _opt(None, "dict overriding nominal gains (names as in ``nominal_gains``)")
     desired_force: float = _opt(10.0, "N along the surface's inward normal")
     friction: float = _opt(0.0, "Coulomb coefficient")
     episode_length: float = _opt(15.0, "s")

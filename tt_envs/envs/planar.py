@@ -12,6 +12,7 @@ from gymnasium.utils import EzPickle
 from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
+from tt_envs.control.table import ControllerSpec, ForceScaledWindup
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.envs.records import record
 from tt_envs.robots.planar import PlanarArm, planar_fk, planar_gravity, planar_jacobian
@@ -24,13 +25,9 @@ from tt_envs.validation import real
 WALL_X = 0.8
 Y0 = -0.2
 
-#: ``delta`` (1 = position, 0 = force) of each controller keyword, over ``[x, y, theta]``.
-SELECTIONS = {
-    "target_tracking": (0.0, 1.0, 1.0),
-    "hybrid": (0.0, 1.0, 1.0),
-    "position": (1.0, 1.0, 1.0),
-    "force": (0.0, 0.0, 0.0),
-}
+#: TT's virtual spring on theta, relative to x and y (the paper's C_A, see TargetTrackingSerial).
+TT_AXIS_WEIGHTS = (1.0, 1.0, 0.1)
+TORQUE_LIMIT = 150.0
 
 #: Nominal gains. The paper gives none for its planar arm; ours follow one rule for both laws: the
 #: dominant position mode at the start pose gets zeta ~ 0.65, and the force loop is shared, as in the
@@ -42,23 +39,21 @@ SELECTIONS = {
 #:   The scalar Kd is bounded by the light wrist (Kd dt / 0.024 kg m^2 < 2, so Kd < 47). Kp = 1000
 #:   halves HC's position error but lets its joint-space position loop nearly lift the hand off the
 #:   wall at the stroke's turns (min F_n 0.2 N): see scripts/planar_gain_scan.py and docs/guides/tune.md.
-NOMINAL_GAINS: dict[str, dict[str, float]] = {
-    "hybrid": {"kp": 500.0, "ki": 100.0, "kd": 30.0, "c1": 0.01, "c2": 0.2},
-    "target_tracking": {"kp": 5.0, "ki": 20.0, "kd": 0.01, "c1": 2000.0, "c2": 100.0},
-}
-NOMINAL_GAINS["position"] = dict(NOMINAL_GAINS["hybrid"])
-NOMINAL_GAINS["force"] = dict(NOMINAL_GAINS["hybrid"])
-#: The gains an action addresses per controller (the others have no effect under that S).
-ACTION_GAINS = {
-    "hybrid": ("kp", "ki", "kd", "c1", "c2"),
-    "target_tracking": ("kp", "ki", "kd", "c1", "c2"),
-    "position": ("kp", "ki", "kd"),
-    "force": ("c1", "c2"),
-}
-#: TT's virtual spring on theta, relative to x and y (the paper's C_A, see TargetTrackingSerial).
-TT_AXIS_WEIGHTS = (1.0, 1.0, 0.1)
-TORQUE_LIMIT = 150.0
+_HC_GAINS = {"kp": 500.0, "ki": 100.0, "kd": 30.0, "c1": 0.01, "c2": 0.2}
+_TT_GAINS = {"kp": 5.0, "ki": 20.0, "kd": 0.01, "c1": 2000.0, "c2": 100.0}
 
+#: The controller keywords (tt_envs.control.table). Selections over ``[x, y, theta]``; action gains are
+#: those with an effect under the selection. TT's integral is a task force: its bound follows the task.
+CONTROLLERS: dict[str, ControllerSpec] = {
+    "target_tracking": ControllerSpec(TargetTrackingSerial, (0.0, 1.0, 1.0), _TT_GAINS, ("kp", "ki", "kd", "c1", "c2"),
+                                      windup_limit=ForceScaledWindup(5.0),
+                                      law_options={"axis_weights": TT_AXIS_WEIGHTS}),
+    "hybrid": ControllerSpec(HybridControl, (0.0, 1.0, 1.0), _HC_GAINS, ("kp", "ki", "kd", "c1", "c2"),
+                             windup_limit=TORQUE_LIMIT),
+    "position": ControllerSpec(HybridControl, (1.0, 1.0, 1.0), _HC_GAINS, ("kp", "ki", "kd"),
+                               windup_limit=TORQUE_LIMIT),
+    "force": ControllerSpec(HybridControl, (0.0, 0.0, 0.0), _HC_GAINS, ("c1", "c2"), windup_limit=TORQUE_LIMIT),
+}
 
 #: Default randomisation range of the surface offset (m, > 0 opens a gap; tt_envs/scenarios.py).
 OFFSET_RANGE = (-0.001, 0.001)
@@ -174,6 +169,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     | wall_damping | 30.0 | N s/m |
     """
 
+    controllers = CONTROLLERS
     scenario_keywords = {"stiffness": "wall_stiffness", "damping": "wall_damping"}
     max_desired_force = 300.0  # N the motors can push along x at the start pose (the limit is 305 N)
     axis_names = ("x", "y", "theta")
@@ -204,7 +200,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         **options: Any,
     ):
         opts = self._accept_keywords(locals(), options)
-        check_choice("controller", controller, list(SELECTIONS))
+        ctl = self._build_controller(controller, opts)
         check_choice("surface", surface, ["flat", "ramp"])
         check_choice("disturbance", disturbance, ["none", "force"])
         check_choice("trajectory", trajectory, ["sinusoid", "constant_velocity"])
@@ -229,17 +225,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         real("disturbance_frequency", disturbance_frequency, lo=0.0, unit="Hz")
 
         self.arm = PlanarArm()
-        self.controller = controller
         self.hand_angle = float(hand_angle)
-        delta = np.array(SELECTIONS[controller])
-
-        nominal = self._merged_gains(NOMINAL_GAINS[controller], opts.gains)
-        if controller == "target_tracking":
-            law = TargetTrackingSerial(delta, nominal, windup_limit=5.0 * desired_force,
-                                       axis_weights=TT_AXIS_WEIGHTS)
-        else:
-            law = HybridControl(delta, nominal, windup_limit=TORQUE_LIMIT)
-        self.action_gains = ACTION_GAINS[controller]
 
         if trajectory == "sinusoid":
             profile = Sinusoid(amplitude=float(trajectory_amplitude),
@@ -273,7 +259,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         self._tool_site = model.site("tool").id
 
         super().__init__(
-            model=model, delta=delta, law=law, nominal_gains=nominal, action_gains=self.action_gains,
+            model=model, controller=ctl,
             trajectory=traj, desired_force=desired_force * np.array([1.0, 0.0, 0.0]), surface=surf,
             contact=contact, tool_body=tool_body, disturbance=dist, disturbance_body=tool_body,
             q_start=q_start, options=opts, offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,

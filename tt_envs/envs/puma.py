@@ -12,7 +12,8 @@ from gymnasium.utils import EzPickle
 from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingSerial
-from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
+from tt_envs.control.table import ControllerSpec, ForceScaledWindup
+from tt_envs.envs.base import TargetTrackEnv, check_positive
 from tt_envs.envs.compiled import mj_jacSite
 from tt_envs.envs.records import record
 from tt_envs.linalg import matvec_into
@@ -34,28 +35,6 @@ from tt_envs.validation import real
 #: from the stretched-arm singularity) and the wrist centre is 0.43 m off joint 1's axis.
 Q_START = (0.0, 0.0, 0.0, 0.0, math.pi / 2, 0.0)
 
-#: ``delta`` (1 = position, 0 = force) of each controller keyword, over ``[x, y, z, rx, ry, rz]``.
-SELECTIONS = {
-    "target_tracking": (0.0, 1.0, 1.0, 1.0, 1.0, 1.0),
-    "hybrid": (0.0, 1.0, 1.0, 1.0, 1.0, 1.0),
-    "position": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
-    "force": (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-}
-
-#: The paper's PUMA gains (Figs. 6-7; configs/gains/puma.yaml records them and a test keeps both equal).
-NOMINAL_GAINS: dict[str, dict[str, float]] = {
-    "hybrid": {"kp": 6.0e3, "ki": 3.0e2, "kd": 4.0e2, "c1": 1.67e-2, "c2": 3.33e-3},
-    "target_tracking": {"kp": 1.0e2, "ki": 1.0, "kd": 2.0e-1, "c1": 2.0e3, "c2": 1.0e1},
-}
-NOMINAL_GAINS["position"] = dict(NOMINAL_GAINS["hybrid"])
-NOMINAL_GAINS["force"] = dict(NOMINAL_GAINS["hybrid"])
-#: The gains an action addresses per controller (the others have no effect under that S).
-ACTION_GAINS = {
-    "hybrid": ("kp", "ki", "kd", "c1", "c2"),
-    "target_tracking": ("kp", "ki", "kd", "c1", "c2"),
-    "position": ("kp", "ki", "kd"),
-    "force": ("c1", "c2"),
-}
 #: TT's virtual spring and damper per task axis, relative to ``c1``, ``c2`` (the paper's C_A).
 TT_AXIS_WEIGHTS = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 #: Motor torque limits (N m), the actuators' ctrlrange in assets/puma.xml (Table 4 gives none):
@@ -66,6 +45,29 @@ TT_AXIS_WEIGHTS = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 TORQUE_LIMITS = (300.0, 300.0, 300.0, 60.0, 60.0, 60.0)
 #: Joint armature (kg m^2) in assets/puma.xml: rotor inertia on the wrist only (see the class docstring).
 ARMATURE = (0.0, 0.0, 0.0, 0.4, 0.4, 0.4)
+
+#: The paper's PUMA gains, the captions of Figs. 6 (HC) and 7 (TT); no conversion is needed (its force
+#: sign is ours: +10 N pushes into the wall). HC (Eq. 4): kp, kd, ki act on the joint-space position loop
+#: J^-1 S X_e (N m/rad, N m s/rad, N m/(rad s)); its force loop's gains are kp c1 = 100 and ki c2 = 1.
+#: TT (Eq. 5): kp, ki, kd act on the force error (N/N, 1/s, s); c1 is the virtual spring (N/m; N m/rad
+#: on the orientation axes), c2 the virtual damper (N s/m). As the paper notes, the force loops are the
+#: same in both: kp_TT = kp_HC c1_HC, ki_TT = ki_HC c2_HC.
+_HC_GAINS = {"kp": 6.0e3, "ki": 3.0e2, "kd": 4.0e2, "c1": 1.67e-2, "c2": 3.33e-3}
+_TT_GAINS = {"kp": 1.0e2, "ki": 1.0, "kd": 2.0e-1, "c1": 2.0e3, "c2": 1.0e1}
+
+#: The controller keywords (tt_envs.control.table). Selections over ``[x, y, z, rx, ry, rz]``; action gains
+#: are those with an effect under the selection. TT's integral is a task force: its bound follows the task.
+CONTROLLERS: dict[str, ControllerSpec] = {
+    "target_tracking": ControllerSpec(TargetTrackingSerial, (0.0, 1.0, 1.0, 1.0, 1.0, 1.0), _TT_GAINS,
+                                      ("kp", "ki", "kd", "c1", "c2"), windup_limit=ForceScaledWindup(5.0),
+                                      law_options={"axis_weights": TT_AXIS_WEIGHTS}),
+    "hybrid": ControllerSpec(HybridControl, (0.0, 1.0, 1.0, 1.0, 1.0, 1.0), _HC_GAINS,
+                             ("kp", "ki", "kd", "c1", "c2"), windup_limit=max(TORQUE_LIMITS)),
+    "position": ControllerSpec(HybridControl, (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), _HC_GAINS, ("kp", "ki", "kd"),
+                               windup_limit=max(TORQUE_LIMITS)),
+    "force": ControllerSpec(HybridControl, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), _HC_GAINS, ("c1", "c2"),
+                            windup_limit=max(TORQUE_LIMITS)),
+}
 
 
 #: Default randomisation range of the surface offset (m, > 0 opens a gap; tt_envs/scenarios.py).
@@ -105,7 +107,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
 
     **Controllers.** ``hybrid``: Raibert-Craig HC, Eq. 4 (one 6x6 solve with ``J`` per step);
     ``target_tracking``: TT, Eq. 5 (``J^T`` only), both with the paper's PUMA gains
-    (``NOMINAL_GAINS``, also in ``configs/gains/puma.yaml``) and TT's virtual spring and damper
+    (``CONTROLLERS``, the env's controller table) and TT's virtual spring and damper
     equal on all six axes (``TT_AXIS_WEIGHTS``: the paper's scalar ``c1``, ``c2`` on the
     orientation too; with the wrist's rotor inertia the 2000 N m/rad spring is a 70 rad/s mode,
     well inside the 1 ms step). ``position`` and ``force`` are HC with ``S = I`` and ``S = 0``.
@@ -207,6 +209,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     | wall_damping | 30.0 | N s/m |
     """
 
+    controllers = CONTROLLERS
     scenario_keywords = {"stiffness": "wall_stiffness", "damping": "wall_damping"}
     max_desired_force = 400.0  # N the motors can push along x at the start pose (the limit is 414 N)
     axis_names = ("x", "y", "z", "rx", "ry", "rz")
@@ -225,7 +228,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         **options: Any,
     ):
         opts = self._accept_keywords(locals(), options)
-        check_choice("controller", controller, list(SELECTIONS))
+        ctl = self._build_controller(controller, opts)
         desired_force = opts.desired_force
         real("trajectory_amplitude", trajectory_amplitude, lo=0.0, unit="m")
         real("trajectory_period", trajectory_period, lo=0.0, lo_open=True, unit="s")
@@ -236,16 +239,6 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
                              "larger ones reach toward the wrist singularity)")
 
         self.arm = PumaArm()
-        self.controller = controller
-        delta = np.array(SELECTIONS[controller])
-
-        nominal = self._merged_gains(NOMINAL_GAINS[controller], opts.gains)
-        if controller == "target_tracking":
-            law = TargetTrackingSerial(delta, nominal, windup_limit=5.0 * desired_force,
-                                       axis_weights=TT_AXIS_WEIGHTS)
-        else:
-            law = HybridControl(delta, nominal, windup_limit=max(TORQUE_LIMITS))
-        self.action_gains = ACTION_GAINS[controller]
 
         q_start = np.array(Q_START)
         x_start = self.arm.pose(q_start)
@@ -267,7 +260,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         self._tool_site = model.site("tool").id
 
         super().__init__(
-            model=model, delta=delta, law=law, nominal_gains=nominal, action_gains=self.action_gains,
+            model=model, controller=ctl,
             trajectory=traj, desired_force=desired_force * np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]), surface=surf,
             contact=contact, tool_body=tool_body, disturbance=None, disturbance_body=tool_body,
             q_start=q_start, options=opts, offset_range=OFFSET_RANGE, max_amplitude=MAX_AMPLITUDE,

@@ -12,6 +12,7 @@ from gymnasium.utils import EzPickle
 from numba import njit
 
 from tt_envs.control.laws import HybridControl, TargetTrackingParallel
+from tt_envs.control.table import ControllerSpec
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.envs.options import MAX_PHYSICS_STEPS
 from tt_envs.envs.records import record
@@ -38,11 +39,6 @@ PLANE_Z = 1.0
 
 #: ``delta`` (1 = position, 0 = force) over ``[x, y, z, rx, ry, rz]``: the appendix's S.
 PAPER_SELECTION = (1.0, 1.0, 0.0, 1.0, 1.0, 1.0)
-SELECTIONS = {
-    "target_tracking": PAPER_SELECTION,
-    "hybrid": PAPER_SELECTION,
-    "position": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
-}
 #: Why there is no pure force controller here (the planar env has one).
 FORCE_REJECTED = (
     "controller='force' is not offered for the Stewart platform: with S = 0 every axis is force-"
@@ -50,28 +46,33 @@ FORCE_REJECTED = (
     "would have no feedback at all (the platform floats). Choose one of {allowed}."
 )
 
-#: Nominal gains. TT: the paper's appendix (Kp = 100, Kd = 10, Ki = 1, c_F = -0.05 written with the
-#: reaction force; our F is the wrench the tool exerts, F_ours = -F_paper for both F^d and F^a, so
-#: F_e flips sign and c_f = +0.05 m/N). HC: the paper gives none; we keep TT's position loop
-#: (kp, kd, ki identical, so the two laws differ only in how the force error enters) and choose
-#: c1 = c2 = c_f * sum_i w_iz^2 (home) = 0.05 * 4.696 = 0.235, so that HC's force loop has at the home
-#: pose the same proportional and integral gain (wrench per N of F_e) as TT's virtual displacement
-#: c_f F_e mapped through Kp J^-T J^-1. configs/gains/stewart.yaml repeats these (a test checks).
-NOMINAL_GAINS: dict[str, dict[str, float]] = {
-    "target_tracking": {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c_f": 0.05},
-    "hybrid": {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c1": 0.235, "c2": 0.235},
-}
-NOMINAL_GAINS["position"] = dict(NOMINAL_GAINS["hybrid"])
-ACTION_GAINS = {
-    "target_tracking": ("kp", "ki", "kd", "c_f"),
-    "hybrid": ("kp", "ki", "kd", "c1", "c2"),
-    "position": ("kp", "ki", "kd"),
-}
 #: Anti-windup: the integral term alone never exceeds this leg force (N).
 WINDUP_LIMIT = 200.0
 #: Masses of the MJCF (assets/stewart.xml), used by the gravity compensation; a test checks them.
 PLATFORM_MASS = 2.0
 LEG_MASSES = LegMasses(cylinder=0.3, cylinder_com=0.3, rod=0.15, rod_com=0.3)
+
+#: Nominal gains; the outputs are leg forces (N), so kp is N per metre of (virtual) leg-length error,
+#: kd N s/m, ki N/(m s). TT: the paper's appendix (Kp = 100, Kd = 10, Ki = 1, c_F = -0.05 written with
+#: the reaction force; our F is the wrench the tool exerts, F_ours = -F_paper for both F^d and F^a, so
+#: F_e flips sign and c_f = +0.05 m/N, TT's virtual displacement per N of force error). HC: the paper
+#: gives none; we keep TT's position loop (kp, kd, ki identical, so the two laws differ only in how the
+#: force error enters) and choose the dimensionless c1 = c2 = c_f * sum_i w_iz^2 (home) = 0.05 * 4.696 =
+#: 0.235, so that HC's force loop (kp c1 J^T F_e, ki c2 J^T ∫F_e) has at the home pose the same
+#: proportional and integral gain (wrench per N of F_e) as TT's c_f F_e mapped through Kp J^-T J^-1.
+_TT_GAINS = {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c_f": 0.05}
+_HC_GAINS = {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c1": 0.235, "c2": 0.235}
+
+#: The controller keywords (tt_envs.control.table). TT takes the J^-1 the platform senses; HC takes
+#: J = (J^-1)^-1, an inversion every step. ``position`` is HC with S = I (z held at the plane).
+CONTROLLERS: dict[str, ControllerSpec] = {
+    "target_tracking": ControllerSpec(TargetTrackingParallel, PAPER_SELECTION, _TT_GAINS, ("kp", "ki", "kd", "c_f"),
+                                      jacobian="J_inv", windup_limit=WINDUP_LIMIT),
+    "hybrid": ControllerSpec(HybridControl, PAPER_SELECTION, _HC_GAINS, ("kp", "ki", "kd", "c1", "c2"),
+                             windup_limit=WINDUP_LIMIT),
+    "position": ControllerSpec(HybridControl, (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), _HC_GAINS, ("kp", "ki", "kd"),
+                               windup_limit=WINDUP_LIMIT),
+}
 
 
 #: Default randomisation range of the surface offset (m, > 0 opens a gap; tt_envs/scenarios.py).
@@ -220,6 +221,9 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     | steady_from | 2.0 | s, start of the steady-state window of the episode metrics |
     """
 
+    controllers = CONTROLLERS
+    refused_controllers = {"force": FORCE_REJECTED}
+    jacobians = ("J", "J_inv")   # _sense gives J^-1 and inverts it for a law that takes J
     scenario_keywords = {"stiffness": "plane_stiffness", "damping": "plane_damping"}
     max_desired_force = 5000.0  # N the legs can push along z at home (the limit is 5308 N)
     axis_names = ("x", "y", "z", "rx", "ry", "rz")
@@ -248,9 +252,8 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         **options: Any,
     ):
         opts = self._accept_keywords(locals(), options)
-        if controller == "force":
-            raise ValueError(FORCE_REJECTED.format(allowed=list(SELECTIONS)))
-        check_choice("controller", controller, list(SELECTIONS))
+        ctl = self._build_controller(controller, opts)
+        self._needs_J = ctl.jacobian == "J"   # HC: J = (J^-1)^-1, inverted from the sensed J^-1 every step
         check_choice("pose_source", pose_source, ["simulator", "fk"])
         if not isinstance(gravity, (bool, np.bool_)):
             raise ValueError(f"gravity={gravity!r} must be True or False")
@@ -274,18 +277,8 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         self.platform = StewartPlatform(platform_mass=PLATFORM_MASS, legs=LEG_MASSES)
         self._fk = ForwardKinematics(self.platform, tol=check_positive("fk_tolerance", fk_tolerance),
                                      max_iter=fk_max_iterations)
-        self.controller = controller
         self.pose_source = pose_source
         self.gravity = bool(gravity)
-        delta = np.array(SELECTIONS[controller])
-
-        nominal = self._merged_gains(NOMINAL_GAINS[controller], opts.gains)
-        if controller == "target_tracking":
-            law = TargetTrackingParallel(delta, nominal, windup_limit=WINDUP_LIMIT)
-        else:
-            law = HybridControl(delta, nominal, windup_limit=WINDUP_LIMIT)
-        self.action_gains = ACTION_GAINS[controller]
-        self._needs_J = controller != "target_tracking"   # HC takes J = (J^-1)^-1
 
         profile = Sinusoid(amplitude=amplitude,
                            omega=2 * math.pi / check_positive("trajectory_period", trajectory_period),
@@ -322,7 +315,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         self._leg_R, self._leg_Jinv, self._leg_q = np.zeros((3, 3)), np.zeros((6, 6)), np.zeros(6)
 
         super().__init__(
-            model=model, delta=delta, law=law, nominal_gains=nominal, action_gains=self.action_gains,
+            model=model, controller=ctl,
             trajectory=traj, desired_force=desired_force * np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
             surface=surf, contact=contact, tool_body=self._platform_body, disturbance=None,
             disturbance_body=self._platform_body, q_start=model.qpos0.copy(), options=opts,
