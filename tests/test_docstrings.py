@@ -54,3 +54,22 @@ def test_observation_table_matches_layout(cls):
     assert [int(r[1]) if r[1] != "k" else k for r in rows] == sizes
     base = int(re.search(r"Box\(-inf, inf, \((\d+) \+ k,\)", cls.__doc__).group(1))
     assert base + k == env.observation_space.shape[0]
+
+
+def _controller_words(cls) -> list[str]:
+    row = next(r for r in _table(cls.__doc__, "Arguments") if r[0] == "controller")
+    return re.findall(r'``"(\w+)"``', row[1] + " " + row[2])
+
+
+@pytest.mark.parametrize("cls", ENVS)
+def test_controller_row_and_action_gains_are_the_controller_table(cls):
+    """The Arguments row names the table's controllers (default first), and the Action Space text
+    gives each its action gains, in the table's order of both."""
+    assert _controller_words(cls) == list(cls.controllers)
+    text = doc_sections(cls.__doc__)["Action Space"]
+    listing = text[text.index("action_gains``):"):text.index("Gains for the agent step")]
+    documented = {}
+    for names, gains in re.findall(r"(\w+(?: and \w+)*) ``\[([^\]]*)\]``", listing):
+        for name in names.split(" and "):
+            documented[name] = tuple(g.strip() for g in gains.split(","))
+    assert documented == {name: spec.action_gains for name, spec in cls.controllers.items()}
