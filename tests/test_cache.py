@@ -129,7 +129,7 @@ def test_the_cache_folder_follows_numba_then_the_package_then_the_user(monkeypat
 
 def test_the_source_digest_covers_every_module_and_only_sources():
     files = [p for p in jit._PACKAGE.rglob("*.py") if "__pycache__" not in p.parts]
-    assert jit.source_digest() == jit.file_digest(files)
+    assert jit.source_digest.__wrapped__() == jit.file_digest(files)  # fresh: the cached one is per process
     assert len(jit.source_digest()) == 64
 
 

@@ -10,7 +10,7 @@ hooks that the inner loop calls every physics step:
 * :meth:`_pose_error` writes ``X^d - X^a`` (angles wrapped, rotations as rotation vectors);
 * :meth:`_task_wrench` maps the world contact force at the tool point to the task wrench ``F``.
 
-The inner loop (``_physics_step``) allocates nothing: every quantity lives in a buffer made once.
+The inner loop (``envs/step.py``) allocates nothing: every quantity lives in a buffer made once.
 """
 
 from __future__ import annotations

@@ -2,9 +2,9 @@
 reward terms, divergence and force-limit checks and the observation, in one numba call.
 
 The physics steps call MuJoCo's C API (``mj_step1``, ``mj_step2``, ``mj_applyFT``) by address
-(``envs/mjc.py``) on the same ``mjModel``/``mjData`` the Python bindings hold (their ``_address``),
-and the same numba kernels as the Python reference loop for every law, surface and trajectory
-(:meth:`TargetTrackEnv._physics_step`); the tests run both and compare.
+(``envs/mjc.py``) on the same ``mjModel``/``mjData`` the Python bindings hold (their ``_address``).
+The step's source is ``envs/step.py``; the Python reference loop runs the same source as plain
+Python (``make_step(..., python=True)``), and the tests run both and compare.
 
 Everything the step touches arrives in one :class:`~tt_envs.envs.records.StepRecord` of named
 records (see ``records.py`` for who owns which). A robot supplies three njit hooks that read its own

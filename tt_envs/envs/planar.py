@@ -300,7 +300,8 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         return list(self._obs_layout)
 
 
-# The compiled step's hooks (envs/compiled.py); the Python hooks above call the same kernels.
+# The step's hooks (envs/step.py), run compiled, or as plain Python by the reference loop and the base's
+# Python-side calls.
 @njit(cache=True)
 def planar_sense(p, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:
     """Tool pose and rate, Jacobian and gravity torques of the planar arm at ``qpos, qvel``."""

@@ -320,7 +320,8 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         return list(self._obs_layout)
 
 
-# The compiled step's hooks (envs/compiled.py): the Python hooks above, statement for statement.
+# The step's hooks (envs/step.py), run compiled, or as plain Python by the reference loop and the base's
+# Python-side calls.
 @njit(inline="always")  # inlined into the step, which passes MuJoCo's addresses in ``mj.fn``
 def _sense_kernel(r, mj, st, k) -> None:
     J, v, x, qvel = st.J, st.v, st.x, mj.qvel

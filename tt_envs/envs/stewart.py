@@ -364,7 +364,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
         self._hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel)
 
     def _robot_record(self) -> tuple:
-        """What the compiled hooks read and write: the Python hooks' buffers, the FK state, views onto
+        """What the hooks read and write: their buffers, the FK state, views onto
         the platform body's ``xpos``/``xmat`` and the switches (pose source, HC's J, gravity)."""
         d, plat, fk, b = self.data, self.platform, self._fk, self._platform_body
         return StewartRobot(
@@ -483,7 +483,8 @@ def _leg_length_error(M, N, home, qpos, slide_qadr, free_qadr, q_meas, R, Jinv, 
     return err
 
 
-# The compiled step's hooks (envs/compiled.py): the Python hooks above, statement for statement.
+# The step's hooks (envs/step.py), run compiled, or as plain Python by the reference loop and the base's
+# Python-side calls.
 @njit(inline="always")
 def _sense_kernel(r, mj, st, k) -> None:
     qpos, qvel, x, v, J = mj.qpos, mj.qvel, st.x, st.v, st.J
