@@ -209,8 +209,8 @@ class Batch:
 
     def __init__(self, size: int = 1, index: int = 0):
         if not (is_integer(size) and is_integer(index) and size >= 1 and 0 <= index < size):
-            raise ValueError(f"Batch(size={size!r}, index={index!r}) needs integers with size >= 1 and "
-                             "0 <= index < size")
+            raise ValueError(f"Batch(size={size!r}, index={index!r}) needs size >= 1 and 0 <= index < size "
+                             "(integers)")
         self.size, self.index = int(size), int(index)
         self.arrays: dict[str, np.ndarray] = {}
 
