@@ -4,6 +4,8 @@
     tt-headroom run --robots planar --budget 16 --per-trial 2 --first 2 --oracle-trials 4 --schedule-trials 4
     tt-headroom agent --robot puma --family stationary --results results/heldout-puma/results.json
     tt-headroom report --out results/headroom          # table + figure from the JSON only (make eval)
+    tt-headroom identify --out results/headroom --ident-first 10 --replicas 3   # issue 22: identify.py
+    tt-headroom identify-report --cells results/headroom --out results/identification
 
 One *cell* is (robot, scenario family). Costs are held-out mean episode costs (``episode_metrics["cost"]``
 = -return) on the cell's held-out set (``tt_envs.scenarios.load_heldout("ROBOT")`` for ``stationary``,

@@ -366,9 +366,10 @@ def _single_episode_objective(runner: Runner, cell: Cell, kw_key: str, kind: str
 
 
 def tune_single(objective: Objective, x0: np.ndarray, decades: float, n_trials: int, sigma: float, seed: int,
-                stage: str, bar: Any = None) -> SearchState:
-    """Warm start ``x0`` evaluated first, then CMA-ES (restarted from the best when it converges)."""
-    state = SearchState(per_trial=1)
+                stage: str, bar: Any = None, per_trial: int = 1) -> SearchState:
+    """Warm start ``x0`` evaluated first, then CMA-ES (restarted from the best when it converges);
+    ``per_trial``: episodes behind each trial (the progress bar's and the curves' episode counts)."""
+    state = SearchState(per_trial=per_trial)
     warm = Curve("warm_start")
     state.curves.append(warm)
     evaluate_points(state, objective, [x0], warm, bar)
@@ -408,12 +409,22 @@ def floor_of(cell: Cell, settings: HeadroomSettings, law: str, decades: float, i
     return row0 + bias, {"t0_row": row0, "sensor_bias": bias}
 
 
+def oracle_constant_search(cell: Cell, settings: HeadroomSettings, law: str, decades: float,
+                           start: Sequence[float], i: int, runner: Runner, bar: Any = None) -> SearchState:
+    """The constant oracle of held-out scenario ``i``: CMA-ES on its own held-out episode, warm-started at
+    ``start`` (the best constant); one code path for ``tt-headroom run`` and ``tt-headroom identify``."""
+    const_key = kwargs_json(eval_kwargs(cell, settings, law, decades))
+    objective = _single_episode_objective(runner, cell, const_key, "constant", settings.eval_seed + i,
+                                          _scenario_items(cell, i))
+    return tune_single(objective, np.array(start, dtype=float), decades, settings.oracle_trials,
+                       settings.oracle_sigma, settings.seed + 1000 * i, "cma", bar)
+
+
 def oracle_rows(cell: Cell, settings: HeadroomSettings, ls: LawSearch, runner: Runner, *, quiet: bool
                 ) -> list[OracleRow]:
     decades = ls.gain_decades
     n = len(ls.gain_names)
     spec = FEATURES[cell.family]
-    const_key = kwargs_json(eval_kwargs(cell, settings, ls.law, decades))
     sched_key = kwargs_json(eval_kwargs(cell, settings, ls.law, decades, schedule=True))
     rows = []
     total = settings.first * (settings.oracle_trials + settings.schedule_trials)
@@ -422,9 +433,7 @@ def oracle_rows(cell: Cell, settings: HeadroomSettings, ls: LawSearch, runner: R
         for i in range(settings.first):
             seed = settings.eval_seed + i
             scen = _scenario_items(cell, i)
-            x0 = np.array(ls.log10_multipliers, dtype=float)
-            oc = tune_single(_single_episode_objective(runner, cell, const_key, "constant", seed, scen), x0, decades,
-                             settings.oracle_trials, settings.oracle_sigma, settings.seed + 1000 * i, "cma", bar)
+            oc = oracle_constant_search(cell, settings, ls.law, decades, ls.log10_multipliers, i, runner, bar)
             m_best = oc.xs[oc.best_index]
             y0 = np.concatenate([m_best, np.zeros(n)])
             sc = tune_single(_single_episode_objective(runner, cell, sched_key, "schedule", seed, scen), y0, decades,

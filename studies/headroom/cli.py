@@ -1,4 +1,5 @@
-"""``tt-headroom``'s command line: run, rescore, agent and report (the definitions: :mod:`studies.headroom`)."""
+"""``tt-headroom``'s command line: run, rescore, identify, identify-report, agent and report (the definitions:
+:mod:`studies.headroom`, :mod:`studies.headroom.identify`)."""
 
 from __future__ import annotations
 
@@ -143,6 +144,29 @@ def build_parser() -> argparse.ArgumentParser:
     rs.add_argument("--out", type=Path, default=DEFAULT_OUT)
     rep = sub.add_parser("report", help="regenerate headroom.md and headroom.png from headroom.json (no simulation)")
     rep.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    idf = sub.add_parser("identify", help="the identifiable oracle and the task-context constant of cells already "
+                                          "run (their best constants read from the cell files; no re-search)")
+    idf.add_argument("--robots", nargs="+", default=None, help="default: every robot with a cell file")
+    idf.add_argument("--families", nargs="+", default=None, help="default: every family with a cell file")
+    idf.add_argument("--ident-first", type=int, default=10, help="held-out scenarios, the first N (default 10)")
+    idf.add_argument("--replicas", type=int, default=3, help="replicas per tuned scenario, K (default 3)")
+    idf.add_argument("--oracle-trials", type=int, default=None,
+                     help="CMA-ES trials per held-out scenario, K episodes each (default: the cell's oracle_trials)")
+    idf.add_argument("--context-scenarios", type=int, default=16,
+                     help="training scenarios of the task-context map, M (default 16)")
+    idf.add_argument("--context-trials", type=int, default=None,
+                     help="CMA-ES trials per training scenario (default: the cell's oracle_trials)")
+    idf.add_argument("--context-ridge", type=float, default=1.0, help="ridge penalty of the task-context map")
+    idf.add_argument("--recompute-oracle", action="store_true",
+                     help="recompute the old oracle constant on every one of the N (default: only the missing)")
+    idf.add_argument("--workers", type=int, default=1, help="episode processes (default 1)")
+    idf.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the headroom map's folder (its cells/)")
+    idf.add_argument("--overwrite", action="store_true", help="recompute cells that have an identification entry")
+    idf.add_argument("--quiet", action="store_true")
+    ir = sub.add_parser("identify-report", help="results/identification/summary.json and identification.md from "
+                                                "the cell files (no simulation)")
+    ir.add_argument("--cells", type=Path, default=DEFAULT_OUT, help="the headroom map's folder (its cells/)")
+    ir.add_argument("--out", type=Path, default=Path("results/identification"))
     a = sub.add_parser("agent", help="fill a cell's agent cost from a tt-eval held-out results.json")
     a.add_argument("--robot", required=True)
     a.add_argument("--family", default="stationary")
@@ -266,6 +290,75 @@ def cmd_rescore(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_identify(args: argparse.Namespace) -> int:
+    import importlib.util
+    import json
+
+    from baselines.io import atomic_write_json
+    from studies.headroom.identify import IdentSettings, check_ident_settings, identify_cell
+
+    if importlib.util.find_spec("cmaes") is None:
+        raise ConfigError("the 'cmaes' package is missing (pip install cmaes, or the train extra)")
+    if args.workers < 1:
+        raise ConfigError(f"--workers={args.workers!r} must be >= 1")
+    from tt_envs.scenarios import ROBOT_ENV_IDS
+
+    explicit = args.robots is not None or args.families is not None
+    cells = make_cells(args.robots or list(ROBOT_ENV_IDS), args.families or list(FAMILIES))
+    todo: list[tuple[Path, dict[str, Any]]] = []
+    for cell in cells:
+        cp = cell_path(args.out, cell.robot, cell.family)
+        if not cp.is_file():
+            if explicit:  # asked for by name: a missing cell is an error, not a silent skip
+                raise ConfigError(f"no cell {cell.name} in {args.out / 'cells'}: run tt-headroom run for it first")
+            continue
+        try:
+            doc = json.loads(cp.read_text())
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{cp}: not a readable cell file ({exc})") from None
+        todo.append((cp, doc))
+    if not todo:
+        raise ConfigError(f"no cell file in {args.out / 'cells'}: run tt-headroom run first")
+    # Every cell's settings checked before the first episode (a bad N for one cell refuses the whole run).
+    plans = []
+    for cp, doc in todo:
+        own = int(doc["settings"]["oracle_trials"])
+        ident = IdentSettings(first=args.ident_first, replicas=args.replicas,
+                              oracle_trials=args.oracle_trials if args.oracle_trials is not None else own,
+                              context_scenarios=args.context_scenarios,
+                              context_trials=args.context_trials if args.context_trials is not None else own,
+                              context_ridge=args.context_ridge, recompute_oracle=args.recompute_oracle)
+        check_ident_settings(ident)
+        if ident.first > int(doc["n_heldout"]):
+            raise ConfigError(f"--ident-first={ident.first} must be <= {doc['n_heldout']} (the held-out scenarios "
+                              f"of {doc['robot']}-{doc['family']})")
+        plans.append((cp, doc, ident))
+    _check_out_dir(args.out)
+    runner = Runner(args.workers)
+    try:
+        for cp, doc, ident in plans:
+            name = f"{doc['robot']}-{doc['family']}"
+            if "identification" in doc and not args.overwrite:
+                if not args.quiet:
+                    print(f"tt-headroom: {name}: identification done ({cp}); skipped (--overwrite recomputes)",
+                          file=sys.stderr)
+                continue
+            entry = identify_cell(doc, ident, runner, quiet=args.quiet)
+            # Re-read the file just before writing, so that a column another command filled meanwhile
+            # (tt-headroom agent) is kept; only the new key is replaced.
+            fresh = json.loads(cp.read_text())
+            fresh["identification"] = entry
+            atomic_write_json(cp, fresh)
+            print(f"tt-headroom: {name}: first {ident.first}: best constant {entry['best_constant']:.4g}, "
+                  f"identifiable oracle {entry['identifiable_oracle']:.4g} "
+                  f"({fmt(entry['identifiable_headroom'], True)}), oracle constant {entry['oracle_constant']:.4g}, "
+                  f"task context {entry['task_context']:.4g} ({entry['episodes']} episodes, "
+                  f"{entry['wall_time_s']:.0f} s) -> {cp}")
+    finally:
+        runner.close()
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -273,6 +366,18 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_run(args)
         if args.command == "rescore":
             return cmd_rescore(args)
+        if args.command == "identify":
+            return cmd_identify(args)
+        if args.command == "identify-report":
+            from studies.headroom.identify import write_summary
+
+            rows = write_summary(args.cells, args.out)
+            if not rows:
+                print(f"tt-headroom: no cell in {args.cells / 'cells'} has an identification entry yet (tt-headroom "
+                      "identify); nothing written", file=sys.stderr)
+                return 0
+            print(f"tt-headroom: {len(rows)} cells -> {args.out / 'summary.json'}, {args.out / 'identification.md'}")
+            return 0
         if args.command == "report":
             rows = report(args.out)
             print(f"tt-headroom: {len(rows)} cells -> {args.out / 'headroom.md'}, {args.out / 'headroom.png'}")
