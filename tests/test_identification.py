@@ -149,7 +149,8 @@ def test_context_map_fits_and_clips():
     model = identify.fit_context(feats, [[0.0], [1.0], [2.0]], ridge=0.0)
     sc = {"desired_force": 10 ** 1.5, "trajectory_amplitude": 1.0, "trajectory_period": 1.0}
     assert identify.predict_context(model, sc, 2.0) == pytest.approx([1.5])
-    assert identify.predict_context(model, {**sc, "desired_force": 1e9}, 2.0) == [2.0]  # clipped to the box
+    assert identify.predict_context(model, {**sc, "desired_force": 1e9}, 3.0) == [2.0]  # to the tuned gains' range
+    assert identify.predict_context(model, {**sc, "desired_force": 1e9}, 1.0) == [1.0]  # and to the box
 
 
 def test_resume_skips_and_report_is_reproducible(out, monkeypatch, tmp_path):

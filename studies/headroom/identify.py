@@ -29,7 +29,8 @@ drawn by the cell's training env, so the first ``per_trial`` are the best consta
 an identifiable-oracle constant as above (``K`` replicas, ``--context-trials`` trials). A ridge
 regression (``--context-ridge``, on standardised features; the intercept is not penalised) maps the
 task features ``log10(desired_force), log10(trajectory_amplitude), log10(trajectory_period)`` of a
-scenario to the log10 multipliers; its prediction, clipped to the box, is the scenario's constant.
+scenario to the log10 multipliers; its prediction, clipped per gain to the range of the tuned training
+gains (no extrapolation past gains that were tuned) and to the box, is the scenario's constant.
 It is scored on every held-out scenario (``task_context_all``) and on the first ``N``. No held-out
 scenario enters the fit. For ``force_steps`` the features are the scenario's initial desired force
 only (the later steps are not read at t = 0).
@@ -194,7 +195,10 @@ def fit_context(features: Sequence[Sequence[float]], targets: Sequence[Sequence[
     coef = np.linalg.solve(z.T @ z + ridge * np.eye(z.shape[1]) + 1e-12 * np.eye(z.shape[1]), z.T @ (y - y0))
     return {"features": list(TASK_FEATURES), "mean": mean.tolist(),
             "std": [float(v) if math.isfinite(v) else None for v in std], "intercept": y0.tolist(),
-            "coef": coef.tolist(), "ridge": float(ridge)}
+            "coef": coef.tolist(), "ridge": float(ridge),
+            # The prediction is clipped per gain to the tuned training gains' range: a linear map extrapolated
+            # past them can leave the stable region (a tiny smoke fit on the platform tripped the force limit).
+            "lo": y.min(axis=0).tolist(), "hi": y.max(axis=0).tolist()}
 
 
 def predict_context(model: Mapping[str, Any], scenario: Mapping[str, Any], decades: float) -> list[float]:
@@ -202,6 +206,7 @@ def predict_context(model: Mapping[str, Any], scenario: Mapping[str, Any], decad
     std = np.array([np.inf if v is None else v for v in model["std"]], dtype=float)
     z = (x - np.asarray(model["mean"])) / std
     m = np.asarray(model["intercept"]) + z @ np.asarray(model["coef"])
+    m = np.clip(m, np.asarray(model["lo"]), np.asarray(model["hi"]))
     return np.clip(m, -decades, decades).tolist()
 
 
