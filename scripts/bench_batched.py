@@ -47,7 +47,8 @@ def measure(env_id: str, n_envs: int, agent_steps: int, rounds: int) -> dict[str
     runners = {1: rollout.Rollout(nthread=1), 2: rollout.Rollout(nthread=2)}
 
     def mj_roll(threads: int) -> None:
-        runners[threads].rollout([model] * n_envs, datas[:threads], initial, control, nstep=n_physics)  # a data per thread
+        # rollout takes one MjData per thread.
+        runners[threads].rollout([model] * n_envs, datas[:threads], initial, control, nstep=n_physics)
 
     name = tt_envs.registry.robot(env_id).name
     venvs = {th: TargetTrackVectorEnv(n_envs, robot=name, num_threads=th) for th in (1, 2)}

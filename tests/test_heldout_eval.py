@@ -18,8 +18,8 @@ import yaml
 import tt_envs  # noqa: F401
 from baselines.evaluate import main
 from baselines.heldout import HeldoutError, load_gains_file, representative_scenario, summarise
-from baselines.suites import DEFAULT_CONFIG_DIR
 from tt_envs.registry import ROBOTS
+from tt_envs.registry import robot as find_robot
 from tt_envs.scenarios import HELDOUT_DIR, load_heldout
 
 PUMA = "TargetTrack-PUMA-v0"
@@ -41,7 +41,8 @@ def heldout_file(tmp_path):
 
 
 def paper_gains(robot: str, controller: str) -> dict:
-    return yaml.safe_load((DEFAULT_CONFIG_DIR / "gains" / f"{robot}.yaml").read_text())[controller]
+    """The paper's gains: the robot's controller table (the one source of nominal gains)."""
+    return dict(find_robot(robot).env_class.controllers[controller].nominal_gains)
 
 
 def write_gains(path, *, robot="puma", env_id=PUMA, controller="target_tracking", gains=None, **extra):

@@ -32,6 +32,7 @@ import re
 import shutil
 import sys
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -296,15 +297,24 @@ def _step_module(hooks: tuple[Callable, ...]) -> ModuleType:
     imports = "".join(f"from {m} import {q} as {n}\n" for (m, q), n in zip(paths, _NAMES, strict=True))
     path = folder / f"step_{key}.py"
     _write_once(path, _step_source(imports))
+    with contextlib.suppress(OSError):
+        os.utime(folder)  # "in use": what _prune reads
     _prune(folder)
     return _load_module(name, path)
 
 
+#: Generated steps of other package versions older than this are deleted (a week: another installed
+#: version sharing the user cache folder, still in use, keeps its own).
+_PRUNE_AGE_S = 7 * 24 * 3600
+
+
 def _prune(keep: Path) -> None:
-    """Drop the generated steps of other package versions (best effort: another process may hold them)."""
+    """Drop the generated steps of other package versions not used for a week (best effort)."""
+    now = time.time()
     for other in keep.parent.iterdir():
-        if other != keep and other.is_dir():
-            shutil.rmtree(other, ignore_errors=True)
+        with contextlib.suppress(OSError):
+            if other != keep and other.is_dir() and now - other.stat().st_mtime > _PRUNE_AGE_S:
+                shutil.rmtree(other, ignore_errors=True)
 
 
 def _python_module(hooks: tuple[Callable, ...]) -> ModuleType:
