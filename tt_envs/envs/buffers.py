@@ -134,7 +134,11 @@ class StepBuffers:
         # The step (envs/step.py): the robot's njit hooks (sense, pose_error, task_wrench; a robot whose
         # hooks need buffers made after this sets self._hooks itself) over its record (_robot_record),
         # compiled or, with inner_loop="python", the same source run as plain Python.
-        self.law.prepare(self.law.state_size(self._J), max(self._J.shape))
+        law_state = self.law.prepare(self.law.state_size(self._J), max(self._J.shape))
+        # The law's per-physics-step state in this env's batch rows: in a vector env, arrays of
+        # neighbouring envs written by two threads must not share a cache line.
+        self.law.state = law_state._replace(**{name: _into(z, f"law.{name}", getattr(law_state, name))
+                                               for name in ("integral", "prev", "has_prev", "work")})
         self._hooks = hooks
         self._step_fns = None
         self._rec: StepRecord | PythonStepRecord | None = None
@@ -217,3 +221,10 @@ class StepBuffers:
             return dispatcher.overloads[sig].entry_point
         except (AttributeError, KeyError):  # a numba without this API: the dispatcher is just slower
             return dispatcher
+
+
+def _into(zeros: Callable, name: str, value: np.ndarray) -> np.ndarray:
+    """``value``'s copy in the batch buffer ``name`` (``Batch.zeros``)."""
+    out = zeros(name, value.shape, value.dtype)
+    out[...] = value
+    return out

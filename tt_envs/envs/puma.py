@@ -308,11 +308,16 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         self._g_mag = float(-m.opt.gravity[2])
         if np.any(m.opt.gravity[:2] != 0.0):
             raise RuntimeError("assets/puma.xml: gravity must act along world z")
-        self._g_tmp = np.zeros((6, 3))
-        self._Rd = np.eye(3)
-        self._rd_key = np.full(3, np.nan)  # the rotation vector _Rd was made from
-        self._E = np.zeros((3, 3))
-        self._e_rot = np.zeros(3)
+        # Scratch the hooks write every physics step: in this env's batch rows (a vector env's threads
+        # would otherwise write neighbouring envs' small arrays on one cache line).
+        z = self._batch.zeros
+        self._g_tmp = z("puma.g_tmp", (6, 3))
+        self._Rd = z("puma.Rd", (3, 3))
+        self._Rd[...] = np.eye(3)
+        self._rd_key = z("puma.rd_key", 3)  # the rotation vector _Rd was made from
+        self._rd_key[:] = np.nan
+        self._E = z("puma.E", (3, 3))
+        self._e_rot = z("puma.e_rot", 3)
 
     # ------------------------------------------------------------- hooks
     @property

@@ -243,14 +243,20 @@ ROW_ALIGN = 128
 
 def _padded_zeros(size: int, shape: tuple[int, ...], dtype: Any) -> np.ndarray:
     """A zero ``(size, *shape)`` array whose rows are C-contiguous and start ROW_ALIGN bytes apart
-    (a view of a wider buffer; a batch of one is a plain array)."""
+    (a view of a wider, aligned buffer; a batch of one is a plain array)."""
     dtype = np.dtype(dtype)
     count = int(np.prod(shape, dtype=np.int64))
     if size == 1 or count == 0:
         return np.zeros((size, *shape), dtype=dtype)
     per_line = max(1, ROW_ALIGN // dtype.itemsize)
     padded = -(-count // per_line) * per_line
-    flat = np.zeros((size, padded), dtype=dtype)
+    # Rows start on ROW_ALIGN boundaries (not just ROW_ALIGN apart: a row straddling two 128-byte
+    # blocks shares one with its neighbour, and 2 threads on 8 envs ran 1.3x faster than 1 instead of
+    # 1.9x), with a spare row before and after, so no other array's memory shares the first or last
+    # env's blocks.
+    raw = np.zeros((size + 2) * padded * dtype.itemsize + ROW_ALIGN, dtype=np.uint8)
+    start = -raw.ctypes.data % ROW_ALIGN + padded * dtype.itemsize
+    flat = raw[start:start + size * padded * dtype.itemsize].view(dtype).reshape(size, padded)
     return flat[:, :count].reshape(size, *shape)  # splits the contiguous axis only: a view, no copy
 
 
