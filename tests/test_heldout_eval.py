@@ -42,7 +42,7 @@ def heldout_file(tmp_path):
 
 def paper_gains(robot: str, controller: str) -> dict:
     """The paper's gains: the robot's controller table (the one source of nominal gains)."""
-    return dict(find_robot(robot).env_class.controllers[controller].nominal_gains)
+    return dict(find_robot(robot).env_class().controllers[controller].nominal_gains)
 
 
 def write_gains(path, *, robot="puma", env_id=PUMA, controller="target_tracking", gains=None, **extra):
