@@ -6,7 +6,6 @@ re-run, resuming, the report from the JSON alone (byte-equal on re-run) and the 
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import gymnasium as gym
@@ -23,11 +22,18 @@ TINY = ["--robots", "planar", "--families", "stationary", "--ident-first", str(N
         "--oracle-trials", str(TRIALS), "--context-scenarios", str(M), "--context-trials", str(TRIALS), "--quiet"]
 
 
+def _bare_cell() -> dict:
+    """The committed cell as ``tt-headroom run`` wrote it: without the identification stage's key."""
+    doc = json.loads(CELL.read_text())
+    doc.pop("identification", None)
+    return doc
+
+
 @pytest.fixture(scope="module")
 def original() -> dict:
     # Cut to one oracle row with a 4-trial old oracle, so that scenario 1's old oracle is computed here
     # (the recompute path) while scenario 0's is read from the cell.
-    doc = json.loads(CELL.read_text())
+    doc = _bare_cell()
     doc["scenarios"] = doc["scenarios"][:1]
     doc["first"] = 1
     doc["settings"]["oracle_trials"] = TRIALS
@@ -176,7 +182,7 @@ def test_resume_skips_and_report_is_reproducible(out, monkeypatch, tmp_path):
 def test_report_without_identified_cells_writes_nothing(tmp_path, monkeypatch, capsys):
     _no_simulation(monkeypatch)
     (tmp_path / "cells").mkdir()
-    shutil.copy(CELL, tmp_path / "cells" / CELL.name)
+    (tmp_path / "cells" / CELL.name).write_text(json.dumps(_bare_cell()))
     assert cli.main(["identify-report", "--cells", str(tmp_path), "--out", str(tmp_path / "r")]) == 0
     assert not (tmp_path / "r").exists() and "no cell" in capsys.readouterr().err
     assert cli.main(["identify-report", "--cells", str(tmp_path / "none"), "--out", str(tmp_path / "r")]) == 2
@@ -197,7 +203,7 @@ def test_report_without_identified_cells_writes_nothing(tmp_path, monkeypatch, c
 def test_bad_input_refused_at_the_door(tmp_path, monkeypatch, capsys, extra, message):
     _no_simulation(monkeypatch)
     (tmp_path / "cells").mkdir()
-    shutil.copy(CELL, tmp_path / "cells" / CELL.name)
+    (tmp_path / "cells" / CELL.name).write_text(json.dumps(_bare_cell()))
     base = ["identify", "--robots", "planar", "--families", "stationary", "--quiet", "--out", str(tmp_path)]
     assert cli.main([*base, *extra]) == 2
     assert message in capsys.readouterr().err
