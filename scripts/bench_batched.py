@@ -15,8 +15,6 @@ median of the rounds is reported. Run it on an otherwise idle machine: a speed-u
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import statistics
 import time
 from pathlib import Path
@@ -27,6 +25,7 @@ import numpy as np
 from mujoco import rollout
 
 import tt_envs
+from baselines.io import atomic_write_json
 from tt_envs.vector import TargetTrackVectorEnv, max_threads
 
 ENVS = tuple(tt_envs.ENV_IDS)
@@ -99,9 +98,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['ours_1_over_rollout_1']:17.2f}", flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.out.with_suffix(".tmp")
-        tmp.write_text(json.dumps(rows, indent=2) + "\n")
-        os.replace(tmp, args.out)
+        atomic_write_json(args.out, rows)
     return 0
 
 

@@ -11,7 +11,6 @@ memory, per env id, beside Gymnasium's Reacher-v5 (each a new Python process).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import subprocess
@@ -19,6 +18,8 @@ import sys
 import tempfile
 import textwrap
 from pathlib import Path
+
+from baselines.io import atomic_write_json
 
 PROBE = textwrap.dedent("""
     import resource, sys, time
@@ -65,9 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{env_id:26s} {row['seconds']:13.2f} {row['peak_rss_mb']:8.0f} {cold}", flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.out.with_suffix(".tmp")
-        tmp.write_text(json.dumps(rows, indent=2) + "\n")
-        os.replace(tmp, args.out)
+        atomic_write_json(args.out, rows)
     return 0
 
 
