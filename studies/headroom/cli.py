@@ -1,5 +1,5 @@
-"""``tt-headroom``'s command line: run, rescore, identify, identify-report, agent and report (the definitions:
-:mod:`studies.headroom`, :mod:`studies.headroom.identify`)."""
+"""``tt-headroom``'s command line: run, rescore, identify, learn, identify-report, agent and report (the
+definitions: :mod:`studies.headroom`, :mod:`studies.headroom.identify`, :mod:`studies.headroom.learners`)."""
 
 from __future__ import annotations
 
@@ -23,6 +23,7 @@ from studies.headroom.cells import (
     HeadroomSettings,
     LawSearch,
     base_kwargs,
+    episode_length,
     evaluate_heldout,
     make_cells,
     run_cell,
@@ -36,10 +37,10 @@ DEFAULT_OUT = Path("results/headroom")
 
 
 # ------------------------------------------------------------------ CLI
-def _check_out_dir(out: Path) -> None:
+def _check_out_dir(out: Path, sub: str = "cells") -> None:
     try:
-        (out / "cells").mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=out / "cells", prefix=".probe.")
+        (out / sub).mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out / sub, prefix=".probe.")
         os.close(fd)
         os.unlink(tmp)
     except OSError as exc:
@@ -167,6 +168,27 @@ def build_parser() -> argparse.ArgumentParser:
                                                 "the cell files (no simulation)")
     ir.add_argument("--cells", type=Path, default=DEFAULT_OUT, help="the headroom map's folder (its cells/)")
     ir.add_argument("--out", type=Path, default=Path("results/identification"))
+    ln = sub.add_parser("learn", help="learners that identify the scenario at T_id, then switch gains once "
+                                      "(SysID + lookup, contextual CMA-ES), with budget-matched constants")
+    ln.add_argument("--robots", nargs="+", default=None, help="default: every robot with an identified cell")
+    ln.add_argument("--families", nargs="+", default=None, help="default: every family with an identified cell")
+    ln.add_argument("--min-headroom", type=float, default=0.10,
+                    help="cells whose identifiable headroom is at least this (default 0.10)")
+    ln.add_argument("--t-id", type=float, default=1.0, help="seconds of best constant before the switch (default 1)")
+    ln.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="learner seeds (default 0 1 2)")
+    ln.add_argument("--learners", nargs="+", default=["sysid", "contextual"], help="sysid, contextual")
+    ln.add_argument("--label-scenarios", type=int, default=100, help="sysid: training scenarios labelled (100)")
+    ln.add_argument("--label-replicas", type=int, default=2, help="sysid: replicas per label (2)")
+    ln.add_argument("--label-trials", type=int, default=8, help="sysid: CMA-ES trials per label (8)")
+    ln.add_argument("--pool", type=int, default=200, help="contextual: training scenarios to draw batches from")
+    ln.add_argument("--batch", type=int, default=8, help="contextual: scenarios per generation (8)")
+    ln.add_argument("--generations", type=int, default=12, help="contextual: CMA-ES generations (12)")
+    ln.add_argument("--sigma", type=float, default=0.1, help="contextual: CMA-ES step (0.1)")
+    ln.add_argument("--no-budget-matched", action="store_true", help="skip the budget-matched constants")
+    ln.add_argument("--workers", type=int, default=1, help="episode processes (default 1)")
+    ln.add_argument("--cells", type=Path, default=DEFAULT_OUT, help="the headroom map's folder (its cells/)")
+    ln.add_argument("--out", type=Path, default=Path("results/identification"))
+    ln.add_argument("--quiet", action="store_true")
     a = sub.add_parser("agent", help="fill a cell's agent cost from a tt-eval held-out results.json")
     a.add_argument("--robot", required=True)
     a.add_argument("--family", default="stationary")
@@ -359,6 +381,66 @@ def cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_learn(args: argparse.Namespace) -> int:
+    import importlib.util
+    import json
+
+    from studies.headroom.learners import LearnSettings, check_learn_settings, learn_cell
+
+    if importlib.util.find_spec("cmaes") is None:
+        raise ConfigError("the 'cmaes' package is missing (pip install cmaes, or the train extra)")
+    if isinstance(args.workers, bool) or args.workers < 1:
+        raise ConfigError(f"--workers={args.workers!r} must be >= 1")
+    if not (math.isfinite(args.min_headroom) and args.min_headroom < 1):
+        raise ConfigError(f"--min-headroom={args.min_headroom!r} must be a number < 1")
+    ls = LearnSettings(t_id=args.t_id, seeds=tuple(args.seeds), learners=tuple(args.learners),
+                       label_scenarios=args.label_scenarios, label_replicas=args.label_replicas,
+                       label_trials=args.label_trials, pool=args.pool, batch=args.batch,
+                       generations=args.generations, sigma=args.sigma, budget_matched=not args.no_budget_matched)
+    check_learn_settings(ls)
+    from tt_envs.scenarios import ROBOT_ENV_IDS
+
+    explicit = args.robots is not None or args.families is not None
+    todo = []
+    for cell in make_cells(args.robots or list(ROBOT_ENV_IDS), args.families or list(FAMILIES)):
+        cp = cell_path(args.cells, cell.robot, cell.family)
+        if not cp.is_file():
+            if explicit:
+                raise ConfigError(f"no cell {cell.name} in {args.cells / 'cells'}: run tt-headroom run for it first")
+            continue
+        try:
+            doc = json.loads(cp.read_text())
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{cp}: not a readable cell file ({exc})") from None
+        if "identification" not in doc:
+            if explicit:
+                raise ConfigError(f"{cp} has no identification entry: run tt-headroom identify for it first")
+            continue
+        hr = doc["identification"]["identifiable_headroom"]
+        if hr is None or hr < args.min_headroom:
+            if not args.quiet:
+                print(f"tt-headroom: {cell.name}: identifiable headroom {fmt(hr, True)} < --min-headroom "
+                      f"{args.min_headroom:g}; skipped", file=sys.stderr)
+            continue
+        length = episode_length(cell.env_id, base_kwargs(cell, HeadroomSettings(**{
+            **{k: v for k, v in doc["settings"].items() if k in {f.name for f in dataclasses.fields(HeadroomSettings)}},
+            "laws": tuple(doc["settings"].get("laws", LAWS))}), doc["best_constant_law"], 1.0))
+        if not float(args.t_id) < length:
+            raise ConfigError(f"--t-id={args.t_id!r} must be shorter than {cell.name}'s episode ({length:g} s)")
+        todo.append(doc)
+    if not todo:
+        raise ConfigError(f"no identified cell in {args.cells / 'cells'} has identifiable headroom >= "
+                          f"{args.min_headroom:g}")
+    _check_out_dir(args.out, "learners")
+    runner = Runner(args.workers)
+    try:
+        for doc in todo:
+            learn_cell(doc, ls, runner, args.out, quiet=args.quiet)
+    finally:
+        runner.close()
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -368,6 +450,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_rescore(args)
         if args.command == "identify":
             return cmd_identify(args)
+        if args.command == "learn":
+            return cmd_learn(args)
         if args.command == "identify-report":
             from studies.headroom.identify import write_summary
 

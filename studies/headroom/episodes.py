@@ -138,10 +138,13 @@ class Runner:
 
             self.pool = mp.get_context("forkserver").Pool(workers)
 
-    def run(self, tasks: Sequence[EpisodeTask]) -> list[EpisodeResult]:
+    def run(self, tasks: Sequence[Any], fn: Callable[[Any], Any] | None = None) -> list[Any]:
+        """``fn`` (default :func:`run_task`) of each task, in order; ``fn`` must be a module-level function
+        (the pool pickles it by name)."""
+        fn = run_task if fn is None else fn
         if self.pool is not None and len(tasks) > 1:
-            return list(self.pool.map(run_task, tasks, chunksize=max(1, len(tasks) // (4 * self.workers))))
-        return [run_task(t) for t in tasks]
+            return list(self.pool.map(fn, tasks, chunksize=max(1, len(tasks) // (4 * self.workers))))
+        return [fn(t) for t in tasks]
 
     def close(self) -> None:
         if self.pool is not None:

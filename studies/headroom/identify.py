@@ -400,7 +400,26 @@ def write_summary(cells_dir: Path, out: Path) -> list[dict[str, Any]]:
             docs.append(doc)
     if not docs:
         return []
-    rows = [summary_row(d) for d in docs]
+    from studies.headroom.learners import learner_path, learner_rows
+
+    rows: list[dict[str, Any]] = []
+    for d in docs:
+        row = summary_row(d)
+        lp = learner_path(out, f"{d['robot']}-{d['family']}")
+        row["budget_matched_constant"], row["learners"] = None, {}
+        if lp.is_file():
+            try:
+                rec = json.loads(lp.read_text())
+            except (OSError, ValueError) as exc:
+                raise ConfigError(f"{lp}: not a readable learner file ({exc})") from None
+            row["learners"], row["budget_matched_constant"] = learner_rows(d, rec)
+        rows.append(row)
+    from studies.headroom.learners import learners_markdown, plot_gains
+
     atomic_write_json(out / "summary.json", rows)
-    atomic_write_text(out / "identification.md", summary_markdown(rows))
+    md = summary_markdown(rows)
+    if any(r["learners"] for r in rows):
+        md += "\n" + learners_markdown(rows)
+        plot_gains(out, docs)
+    atomic_write_text(out / "identification.md", md)
     return rows
