@@ -2,9 +2,11 @@
 
     python scripts/fill_studies.py          # make eval runs it after the studies' reports
 
-The page's tables sit between ``<!-- MAP -->``, ``<!-- AGENTS -->`` and ``<!-- ACTION-SPACES -->``
-markers (each closed by ``<!-- /NAME -->``); this script rewrites what is between them from
-``results/headroom/cells/*.json``, ``results/headroom/agents/*.json`` and
+The page's tables sit between ``<!-- MAP -->``, ``<!-- IDENTIFICATION -->``, ``<!-- LEARNERS -->``,
+``<!-- AGENTS -->`` and ``<!-- ACTION-SPACES -->`` markers (each closed by ``<!-- /NAME -->``); this script
+rewrites what is between them from ``results/headroom/cells/*.json`` (the identification table from their
+``identification`` key, written by ``tt-headroom identify``), ``results/identification/summary.json``
+(``tt-headroom identify-report``, the learners), ``results/headroom/agents/*.json`` and
 ``results/action-spaces/curves.md``, so the page and the results cannot disagree. ``--check`` exits 1
 if the page is not what the results give (a test runs it).
 """
@@ -65,6 +67,49 @@ def agents_table(results: Path) -> str:
     return "\n".join(rows)
 
 
+def identification_table(results: Path) -> str:
+    """The identifiable oracle and the task-context constant of every cell ``tt-headroom identify`` ran."""
+    rows = ["| robot | family | law | N | best constant, first N | oracle constant (own episode) | "
+            "identifiable oracle | identifiable headroom | wins | task context, first N | "
+            "best constant / task context, all 20 | task context ended early |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for path in sorted((results / "headroom" / "cells").glob("*.json")):
+        c = json.loads(path.read_text())
+        d = c.get("identification")
+        if d is None:
+            continue
+        wins = sum(r["identifiable_oracle"] < r["best_constant"] for r in d["scenarios"])
+        early = sum(d["task_context_map"]["heldout_ended_early"])
+        rows.append(f"| {c['robot']} | {c['family']} | {LAW_SHORT[d['law']]} | {d['n_oracle']} | "
+                    f"{d['best_constant']:.3f} | {d['oracle_constant']:.3f} | {d['identifiable_oracle']:.3f} | "
+                    f"**{100 * d['identifiable_headroom']:+.1f} %** | {wins}/{d['n_oracle']} | "
+                    f"{d['task_context']:.3f} | {d['best_constant_all']:.3f} / {d['task_context_all']:.3f} | "
+                    f"{early} of {len(d['task_context_map']['heldout_costs'])} |")
+    return "\n".join(rows)
+
+
+def learners_table(results: Path) -> str:
+    """The learners of every cell ``tt-headroom learn`` ran (``results/identification/summary.json``)."""
+    rows = ["| cell | identifiable headroom | best constant -> target | learner | mean, first N | change [95 %] | "
+            "share of headroom | half taken | budget-matched constant | learner vs it [95 %] | ended early "
+            "(learner / constant, of 20) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
+    path = results / "identification" / "summary.json"
+    for r in json.loads(path.read_text()) if path.is_file() else []:
+        for name, e in r.get("learners", {}).items():
+            lo, hi = e["rel_change_ci95"]
+            bm, bci = e.get("budget_matched_constant"), e.get("rel_change_vs_budget_matched_ci95")
+            rows.append(
+                f"| {r['robot']}-{r['family']} ({LAW_SHORT[r['law']]}) | {_pct(r['identifiable_headroom'])} | "
+                f"{r['best_constant']:.3f} -> {e['target']:.3f} | {name} ({len(e['seeds'])} seeds) | "
+                f"{e['mean']:.3f} | {_pct(e['rel_change'])} [{100 * lo:+.1f}, {100 * hi:+.1f}] | "
+                f"{100 * e['share_of_headroom']:.0f} % | {'yes' if e['takes_half'] else 'no'} | "
+                + ("-" if bm is None else f"{bm:.3f}") + " | "
+                + ("-" if bci is None else f"{100 * bci[0]:+.1f} to {100 * bci[1]:+.1f} %")
+                + f" | {e['ended_early_all_max']} / {e['best_constant_ended_early_all']} |")
+    return "\n".join(rows)
+
+
 def action_spaces_tables(results: Path) -> str:
     """The per-robot sections of curves.md (``## robot`` becomes a bold line inside the page)."""
     text = (results / "action-spaces" / "curves.md").read_text()
@@ -73,7 +118,8 @@ def action_spaces_tables(results: Path) -> str:
 
 
 def filled(page: str, results: Path) -> str:
-    for name, make in (("MAP", map_table), ("AGENTS", agents_table), ("ACTION-SPACES", action_spaces_tables)):
+    for name, make in (("MAP", map_table), ("IDENTIFICATION", identification_table), ("LEARNERS", learners_table),
+                       ("AGENTS", agents_table), ("ACTION-SPACES", action_spaces_tables)):
         start, end = f"<!-- {name} -->", f"<!-- /{name} -->"
         if start not in page or end not in page:
             raise SystemExit(f"{PAGE}: the markers {start} ... {end} are missing")

@@ -453,7 +453,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "learn":
             return cmd_learn(args)
         if args.command == "identify-report":
-            from studies.headroom.identify import write_summary
+            from studies.headroom.learners import write_summary
 
             rows = write_summary(args.cells, args.out)
             if not rows:

@@ -37,19 +37,18 @@ only (the later steps are not read at t = 0).
 
 Everything is written into the cell file under the new key ``identification`` (existing keys
 untouched), atomically, as soon as the cell is done; a cell that has it is skipped unless
-``--overwrite``. ``tt-headroom identify-report`` writes ``results/identification/summary.json`` and
-``identification.md`` from the cell files alone.
+``--overwrite``. ``tt-headroom identify-report`` (:func:`studies.headroom.learners.write_summary`) writes
+``results/identification/summary.json`` and ``identification.md`` from the cell files (and the learners'
+files) alone.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -380,46 +379,3 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
                      f"{fmt(r['best_constant_all'])} | {fmt(r['task_context_all'])} |")
     lines.append("")
     return "\n".join(lines)
-
-
-def write_summary(cells_dir: Path, out: Path) -> list[dict[str, Any]]:
-    """``summary.json`` and ``identification.md`` from the cell files that have an ``identification`` entry;
-    none written (and ``[]`` returned) while no cell has one."""
-    from baselines.io import atomic_write_json, atomic_write_text
-
-    paths = sorted((cells_dir / "cells").glob("*.json"))
-    if not paths:  # a wrong --cells folder is an error; a map not yet identified is not (make eval runs this)
-        raise ConfigError(f"--cells={str(cells_dir)!r} has no cell files (cells/*.json)")
-    docs = []
-    for p in paths:
-        try:
-            doc = json.loads(p.read_text())
-        except (OSError, ValueError) as exc:
-            raise ConfigError(f"{p}: not a readable cell file ({exc})") from None
-        if "identification" in doc:
-            docs.append(doc)
-    if not docs:
-        return []
-    from studies.headroom.learners import learner_path, learner_rows
-
-    rows: list[dict[str, Any]] = []
-    for d in docs:
-        row = summary_row(d)
-        lp = learner_path(out, f"{d['robot']}-{d['family']}")
-        row["budget_matched_constant"], row["learners"] = None, {}
-        if lp.is_file():
-            try:
-                rec = json.loads(lp.read_text())
-            except (OSError, ValueError) as exc:
-                raise ConfigError(f"{lp}: not a readable learner file ({exc})") from None
-            row["learners"], row["budget_matched_constant"] = learner_rows(d, rec)
-        rows.append(row)
-    from studies.headroom.learners import learners_markdown, plot_gains
-
-    atomic_write_json(out / "summary.json", rows)
-    md = summary_markdown(rows)
-    if any(r["learners"] for r in rows):
-        md += "\n" + learners_markdown(rows)
-        plot_gains(out, docs)
-    atomic_write_text(out / "identification.md", md)
-    return rows

@@ -61,7 +61,7 @@ from studies.headroom.cells import (
     search_summary,
 )
 from studies.headroom.episodes import Runner, _env_for, kwargs_json
-from studies.headroom.identify import bias_range, cell_settings, replica_bias
+from studies.headroom.identify import bias_range, cell_settings, replica_bias, summary_markdown, summary_row
 from studies.headroom.report import fmt
 from studies.headroom.search import SearchState
 
@@ -675,3 +675,44 @@ def plot_gains(out: Path, docs: Sequence[Mapping[str, Any]]) -> Path | None:
     path = out / "gains.png"
     atomic_write_bytes(path, buf.getvalue())
     return path
+
+
+# ------------------------------------------------------------------ identify-report (cell and learner files only)
+def write_summary(cells_dir: Path, out: Path) -> list[dict[str, Any]]:
+    """``tt-headroom identify-report``: ``summary.json``, ``identification.md`` (and ``gains.png`` once a cell has
+    learners) from the cell files that have an ``identification`` entry and their learner files; none written
+    (and ``[]`` returned) while no cell has one."""
+    from baselines.io import atomic_write_json, atomic_write_text
+
+    paths = sorted((cells_dir / "cells").glob("*.json"))
+    if not paths:  # a wrong --cells folder is an error; a map not yet identified is not (make eval runs this)
+        raise ConfigError(f"--cells={str(cells_dir)!r} has no cell files (cells/*.json)")
+    docs = []
+    for p in paths:
+        try:
+            doc = json.loads(p.read_text())
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{p}: not a readable cell file ({exc})") from None
+        if "identification" in doc:
+            docs.append(doc)
+    if not docs:
+        return []
+    rows: list[dict[str, Any]] = []
+    for d in docs:
+        row = summary_row(d)
+        lp = learner_path(out, f"{d['robot']}-{d['family']}")
+        row["budget_matched_constant"], row["learners"] = None, {}
+        if lp.is_file():
+            try:
+                rec = json.loads(lp.read_text())
+            except (OSError, ValueError) as exc:
+                raise ConfigError(f"{lp}: not a readable learner file ({exc})") from None
+            row["learners"], row["budget_matched_constant"] = learner_rows(d, rec)
+        rows.append(row)
+    atomic_write_json(out / "summary.json", rows)
+    md = summary_markdown(rows)
+    if any(r["learners"] for r in rows):
+        md += "\n" + learners_markdown(rows)
+        plot_gains(out, docs)
+    atomic_write_text(out / "identification.md", md)
+    return rows
