@@ -55,8 +55,9 @@ eval: $(STAMP)
 	for d in models/*_schedule; do n=$$(basename $$d _schedule); cell=$$(echo $$n | sed 's/_/-/'); \
 		$(PY) scripts/schedule_agents.py --cell $$cell --runs $$d/seed* || exit 1; done
 	$(VENV)/bin/tt-headroom report --out results/headroom
-	@# The identifiable oracle and task-context constant (tt-headroom identify wrote them into the cells):
-	@# results/identification/summary.json and identification.md from the committed cell files, no simulation.
+	@# The identifiable oracle and task-context constant (tt-headroom identify wrote them into the cells) and the
+	@# learners with their budget-matched constants (tt-headroom learn: results/identification/learners/):
+	@# results/identification/summary.json, identification.md and gains.png from committed files, no simulation.
 	$(VENV)/bin/tt-headroom identify-report --cells results/headroom --out results/identification
 	@# The action-space study's learning curves (models/action-spaces/NAME/seedS, trained by
 	@# scripts/train_action_spaces.sh) beside the committed baselines: table, JSON, figure, no simulation.

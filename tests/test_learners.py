@@ -40,6 +40,12 @@ def test_gain_maps_equal_independent_computation():
                            train_z=tuple(tz.ravel()), train_y=tuple(ty.ravel()), k=2)
     near = sorted(range(6), key=lambda i: float(np.sum((tz[i] - z) ** 2)))[:2]
     assert np.allclose(knn(phi), ty[near].mean(axis=0))
+    # A feature beyond the training range is clipped to it before the map: no extrapolation.
+    zlo, zhi = (-1.0,) * 4, (1.0,) * 4
+    clipped = learners.GainMap("linear", tuple(b), (-9,) * 3, (9,) * 3, tuple(mean), tuple(std), w=tuple(w.ravel()),
+                               zlo=zlo, zhi=zhi)
+    far = mean + 50 * std
+    assert np.allclose(clipped(far), b + w @ np.ones(4))
     fixed = learners.GainMap("fixed", (0.1, 0.9, -0.9), lo, hi)
     assert fixed(phi).tolist() == [0.1, 0.5, -0.5]
 

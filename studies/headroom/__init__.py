@@ -5,6 +5,7 @@
     tt-headroom agent --robot puma --family stationary --results results/heldout-puma/results.json
     tt-headroom report --out results/headroom          # table + figure from the JSON only (make eval)
     tt-headroom identify --out results/headroom --ident-first 10 --replicas 3   # issue 22: identify.py
+    tt-headroom learn --cells results/headroom --out results/identification --workers 2  # learners.py
     tt-headroom identify-report --cells results/headroom --out results/identification
 
 One *cell* is (robot, scenario family). Costs are held-out mean episode costs (``episode_metrics["cost"]``

@@ -138,6 +138,11 @@ class GainMap:
     train_z: tuple[float, ...] = ()  # knn: M x features, row-major
     train_y: tuple[float, ...] = ()  # knn: M x gains
     k: int = 1
+    # z is clipped to the range the training features spanned: a feature beyond it (a scenario unlike any
+    # trained on) does not extrapolate the map (a linear policy's unclipped extrapolation cost 5x the
+    # constant on one PUMA held-out scenario).
+    zlo: tuple[float, ...] = ()
+    zhi: tuple[float, ...] = ()
 
     def __call__(self, phi: np.ndarray) -> np.ndarray:
         n = len(self.b)
@@ -145,6 +150,8 @@ class GainMap:
             x = np.asarray(self.b, dtype=float)
         else:
             z = (np.asarray(phi, dtype=float) - np.asarray(self.mean)) / np.asarray(self.std)
+            if self.zlo:
+                z = np.clip(z, np.asarray(self.zlo), np.asarray(self.zhi))
             if self.kind == "linear":
                 x = np.asarray(self.b) + np.asarray(self.w).reshape(n, -1) @ z
             else:
@@ -317,7 +324,8 @@ def fit_lookup(phis: np.ndarray, labels: np.ndarray, lo: np.ndarray, hi: np.ndar
     # The constant (the labels' mean) as a candidate: a lookup that cannot beat it should not pretend to.
     cands.append((float(np.mean((labels - labels.mean(axis=0)) ** 2) * len(z) / max(len(z) - 1, 1)), "mean", None))
     err, name, par = min(cands, key=lambda c: c[0])
-    common = dict(lo=tuple(lo.tolist()), hi=tuple(hi.tolist()), mean=tuple(mean.tolist()), std=tuple(std.tolist()))
+    common = dict(lo=tuple(lo.tolist()), hi=tuple(hi.tolist()), mean=tuple(mean.tolist()), std=tuple(std.tolist()),
+                  zlo=tuple(z.min(axis=0).tolist()), zhi=tuple(z.max(axis=0).tolist()))
     if name.startswith("knn"):
         g = GainMap("knn", b=tuple(labels.mean(axis=0).tolist()), train_z=tuple(z.ravel().tolist()),
                     train_y=tuple(labels.ravel().tolist()), k=int(par), **common)
@@ -391,9 +399,12 @@ def learn_contextual(ctx: CellContext, ls: LearnSettings, seed: int, runner: Run
     n, f = len(ctx.names), phis.shape[1]
     lo, hi = np.full(n, -ctx.decades), np.full(n, ctx.decades)
 
+    zs = (phis - mean) / std
+
     def gmap_of(theta: np.ndarray) -> GainMap:
         return GainMap("linear", b=tuple(theta[:n].tolist()), w=tuple(theta[n:].tolist()), lo=tuple(lo.tolist()),
-                       hi=tuple(hi.tolist()), mean=tuple(mean.tolist()), std=tuple(std.tolist()))
+                       hi=tuple(hi.tolist()), mean=tuple(mean.tolist()), std=tuple(std.tolist()),
+                       zlo=tuple(zs.min(axis=0).tolist()), zhi=tuple(zs.max(axis=0).tolist()))
 
     theta0 = np.concatenate([ctx.x_best, np.zeros(n * f)])
     bounds = np.array([[-ctx.decades, ctx.decades]] * n + [[-2.0 * ctx.decades, 2.0 * ctx.decades]] * (n * f))
@@ -598,6 +609,8 @@ def learners_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
              "(best constant - identifiable oracle). budget-matched: the best constant re-searched with the "
              "learner's episodes (labels and probes included). ended early: most held-out episodes (of all 20) "
              "any seed ended at the force limit or diverged, against the best constant's on the same episodes.", "",
+             "headroom over the budget-matched constant: (budget-matched - identifiable oracle) / budget-matched, "
+             "what is left for identification once the constant gets a learner's budget.", "",
              "| robot | family | learner | mean | change vs best constant [95 % CI] | share of headroom | target | "
              "takes half | short by | wins | episodes/seed | budget-matched constant | beats it [CI] | "
              "ended early (learner / constant) | mean (all) |",
@@ -708,6 +721,9 @@ def write_summary(cells_dir: Path, out: Path) -> list[dict[str, Any]]:
             except (OSError, ValueError) as exc:
                 raise ConfigError(f"{lp}: not a readable learner file ({exc})") from None
             row["learners"], row["budget_matched_constant"] = learner_rows(d, rec)
+        bm = row["budget_matched_constant"]
+        # What is left for identification once the constant is searched with a learner's budget.
+        row["headroom_over_budget_matched"] = (bm - row["identifiable_oracle"]) / bm if bm else None
         rows.append(row)
     atomic_write_json(out / "summary.json", rows)
     md = summary_markdown(rows)
