@@ -91,20 +91,21 @@ def identification_table(results: Path) -> str:
 def learners_table(results: Path) -> str:
     """The learners of every cell ``tt-headroom learn`` ran (``results/identification/summary.json``)."""
     rows = ["| cell | identifiable headroom | best constant -> target | learner | mean, first N | change [95 %] | "
-            "share of headroom | half taken | budget-matched constant | learner vs it [95 %] | ended early "
-            "(learner / constant, of 20) |",
+            "share of headroom | half taken | budget-matched constant (headroom left over it) | learner vs it [95 %] | "
+            "ended early (learner / constant, of 20) |",
             "|---|---|---|---|---|---|---|---|---|---|---|"]
     path = results / "identification" / "summary.json"
     for r in json.loads(path.read_text()) if path.is_file() else []:
         for name, e in r.get("learners", {}).items():
             lo, hi = e["rel_change_ci95"]
             bm, bci = e.get("budget_matched_constant"), e.get("rel_change_vs_budget_matched_ci95")
+            seeds = f"{len(e['seeds'])} seed{'s' if len(e['seeds']) != 1 else ''}"
             rows.append(
                 f"| {r['robot']}-{r['family']} ({LAW_SHORT[r['law']]}) | {_pct(r['identifiable_headroom'])} | "
-                f"{r['best_constant']:.3f} -> {e['target']:.3f} | {name} ({len(e['seeds'])} seeds) | "
+                f"{r['best_constant']:.3f} -> {e['target']:.3f} | {name} ({seeds}) | "
                 f"{e['mean']:.3f} | {_pct(e['rel_change'])} [{100 * lo:+.1f}, {100 * hi:+.1f}] | "
                 f"{100 * e['share_of_headroom']:.0f} % | {'yes' if e['takes_half'] else 'no'} | "
-                + ("-" if bm is None else f"{bm:.3f}") + " | "
+                + ("-" if bm is None else f"{bm:.3f} ({_pct((bm - r['identifiable_oracle']) / bm)})") + " | "
                 + ("-" if bci is None else f"{100 * bci[0]:+.1f} to {100 * bci[1]:+.1f} %")
                 + f" | {e['ended_early_all_max']} / {e['best_constant_ended_early_all']} |")
     return "\n".join(rows)

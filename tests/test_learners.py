@@ -110,10 +110,16 @@ def test_heldout_costs_equal_an_independent_rerun(run):
         r = rec["learners"][name]["0"]
         for i in (0, 7):
             assert r["heldout_costs"][i] == pytest.approx(_switch_cost(doc, rec, r["heldout_x1"][i], i), rel=1e-12)
-    # Held with the best constant all along, the switch env reproduces the cell's own held-out score.
+    # Held with the best constant all along, the switch env reproduces the cell's own held-out scores (those
+    # that finish: an early end is caught at the end of its agent step, which differs between the two).
     x0 = rec["best_constant_log10"]
-    assert _switch_cost(doc, rec, x0, 3) == pytest.approx(doc["laws"][doc["best_constant_law"]]["heldout_costs"][3],
-                                                          rel=1e-12)
+    law = doc["laws"][doc["best_constant_law"]]
+    assert _switch_cost(doc, rec, x0, 3) == pytest.approx(law["heldout_costs"][3], rel=1e-12)
+    own = rec["best_constant_switch_env"]
+    for mine, theirs, early in zip(own["heldout_costs"], law["heldout_costs"], own["heldout_ended_early"],
+                                   strict=True):
+        if not early:
+            assert mine == pytest.approx(theirs, rel=1e-12)
 
 
 def test_no_heldout_seed_and_budgets_counted(run):

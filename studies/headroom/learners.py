@@ -484,6 +484,16 @@ def learn_cell(doc: dict[str, Any], ls: LearnSettings, runner: Runner, out: Path
     rec.setdefault("features", [n for n, _ in FEATURES])
     rec.setdefault("learners", {})
     nh = len(ctx.cell.heldout.scenarios)
+    if "best_constant_switch_env" not in rec:
+        # The best constant in the learners' env (agent step T_id): an episode that ends early is caught at
+        # the end of its agent step, so with one decision per episode (the cell's own scoring) a failure is
+        # charged less; the safety count and the all-20 means compare like with like on these.
+        fixed = GainMap("fixed", tuple(ctx.x_best.tolist()), (-ctx.decades,) * len(ctx.names),
+                        (ctx.decades,) * len(ctx.names))
+        res = runner.run(ctx.heldout_tasks(fixed), fn=run_switch)
+        rec["best_constant_switch_env"] = {"heldout_costs": [r.cost for r in res],
+                                           "heldout_ended_early": [r.penalised for r in res]}
+        atomic_write_json(path, rec)
     for name in ls.learners:
         for seed in ls.seeds:
             runs = rec["learners"].setdefault(name, {})
@@ -555,8 +565,10 @@ def learner_rows(doc: Mapping[str, Any], rec: Mapping[str, Any]) -> tuple[dict[s
     d = doc["identification"]
     n = int(d["n_oracle"])
     law = d["law"]
-    bc_all_costs = np.asarray(doc["laws"][law]["heldout_costs"], dtype=float)
-    bc_early = [bool(v) for v in doc["laws"][law].get("heldout_ended_early", [False] * len(bc_all_costs))]
+    own = rec.get("best_constant_switch_env")  # the same constant, scored at the learners' agent step
+    bc_all_costs = np.asarray(own["heldout_costs"] if own else doc["laws"][law]["heldout_costs"], dtype=float)
+    bc_early = [bool(v) for v in (own["heldout_ended_early"] if own else
+                                  doc["laws"][law].get("heldout_ended_early", [False] * len(bc_all_costs)))]
     bc, io = float(d["best_constant"]), float(d["identifiable_oracle"])
     target = bc - 0.5 * (bc - io)
     out: dict[str, Any] = {}
@@ -581,6 +593,7 @@ def learner_rows(doc: Mapping[str, Any], rec: Mapping[str, Any]) -> tuple[dict[s
             "wins": int(sum(per_scen < bc_all_costs[:n] - 1e-9)), "n": n,
             "episodes": int(max(runs[s]["episodes"] for s in seeds)),
             "ended_early_all_max": max(early), "best_constant_ended_early_all": int(sum(bc_early)),
+            "best_constant_all_switch_env": float(bc_all_costs.mean()),
             "safe": bool(max(early) <= sum(bc_early)),
         }
         bm = bm_all.get(name)
