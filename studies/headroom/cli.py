@@ -4,7 +4,6 @@ definitions: :mod:`studies.headroom`, :mod:`studies.headroom.identify`, :mod:`st
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import os
 import sys
@@ -240,10 +239,10 @@ def rescore_cell(doc: dict[str, Any], runner: Runner) -> dict[str, Any]:
     choice, best_constant). The searches are not re-run: their gains stay. Episodes that finished must
     come out bit for bit as recorded; a cell whose law choice or oracle warm start would change is
     refused (it needs ``tt-headroom run --overwrite``)."""
+    from studies.headroom.identify import cell_settings
+
     cell = make_cells([doc["robot"]], [doc["family"]])[0]
-    known = {f.name for f in dataclasses.fields(HeadroomSettings)}
-    raw = {k: v for k, v in doc["settings"].items() if k in known}
-    settings = HeadroomSettings(**{**raw, "laws": tuple(raw.get("laws", LAWS))})
+    settings = cell_settings(doc)
     laws: dict[str, LawSearch] = {}
     changed = 0
     for law, d in doc["laws"].items():
@@ -385,6 +384,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     import importlib.util
     import json
 
+    from studies.headroom.identify import cell_settings
     from studies.headroom.learners import LearnSettings, check_learn_settings, learn_cell
 
     if importlib.util.find_spec("cmaes") is None:
@@ -422,9 +422,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
                 print(f"tt-headroom: {cell.name}: identifiable headroom {fmt(hr, True)} < --min-headroom "
                       f"{args.min_headroom:g}; skipped", file=sys.stderr)
             continue
-        length = episode_length(cell.env_id, base_kwargs(cell, HeadroomSettings(**{
-            **{k: v for k, v in doc["settings"].items() if k in {f.name for f in dataclasses.fields(HeadroomSettings)}},
-            "laws": tuple(doc["settings"].get("laws", LAWS))}), doc["best_constant_law"], 1.0))
+        length = episode_length(cell.env_id, base_kwargs(cell, cell_settings(doc), doc["best_constant_law"], 1.0))
         if not float(args.t_id) < length:
             raise ConfigError(f"--t-id={args.t_id!r} must be shorter than {cell.name}'s episode ({length:g} s)")
         todo.append(doc)

@@ -47,7 +47,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -159,17 +159,23 @@ def replicas_of(scenario: Mapping[str, Any], seeds: Sequence[int], lo: float, hi
     return out
 
 
-def _replica_objective(runner: Runner, cell: Cell, key: str, reps: Sequence[tuple[int, Any]]) -> Objective:
-    """A trial's value: the replicas' mean cost; penalised if any replica ended early."""
+def replica_objective(runner: Runner, reps: Sequence[tuple[int, Any]],
+                      task: Callable[[np.ndarray, int, Any], Any], fn: Callable[[Any], Any] | None = None
+                      ) -> Objective:
+    """A trial's value: the replicas' mean cost; penalised if any replica ended early. ``task(x, seed,
+    scenario)`` is the episode of point ``x`` on one replica, run by ``fn`` (``Runner.run``'s default: a
+    constant episode)."""
     def objective(points: list[np.ndarray]) -> list[tuple[float, bool]]:
-        tasks = [EpisodeTask(cell.env_id, key, "constant", tuple(float(v) for v in x), s, sc, cell.family)
-                 for x in points for s, sc in reps]
-        res = runner.run(tasks)
+        res = runner.run([task(x, s, sc) for x in points for s, sc in reps], fn=fn)
         k = len(reps)
         return [(float(np.mean([r.cost for r in res[j * k:(j + 1) * k]])),
                  any(r.penalised for r in res[j * k:(j + 1) * k])) for j in range(len(points))]
 
     return objective
+
+
+def _constant_task(cell: Cell, key: str) -> Callable[[np.ndarray, int, Any], EpisodeTask]:
+    return lambda x, s, sc: EpisodeTask(cell.env_id, key, "constant", tuple(float(v) for v in x), s, sc, cell.family)
 
 
 def _curve(state: SearchState) -> dict[str, list]:
@@ -244,7 +250,7 @@ def identify_cell(doc: dict[str, Any], ident: IdentSettings, runner: Runner, *, 
         # Held-out scenarios: the identifiable oracle (tuned on replicas, scored on the episode) and the old one.
         for i in range(n):
             reps = replicas_of(cell.heldout.scenarios[i], blocks[i], lo, hi)
-            st = tune_single(_replica_objective(runner, cell, key, reps), np.array(x_best), decades,
+            st = tune_single(replica_objective(runner, reps, _constant_task(cell, key)), np.array(x_best), decades,
                              ident.oracle_trials, settings.oracle_sigma, settings.seed + 1000 * i + 250, "cma", bar,
                              per_trial=k)
             x = st.xs[st.best_index]
@@ -283,7 +289,7 @@ def identify_cell(doc: dict[str, Any], ident: IdentSettings, runner: Runner, *, 
         training = []
         for m, (s, sc) in enumerate(zip(ctx_seeds, train_scen, strict=True)):
             reps = replicas_of(sc, blocks[n + m], lo, hi)
-            st = tune_single(_replica_objective(runner, cell, key, reps), np.array(x_best), decades,
+            st = tune_single(replica_objective(runner, reps, _constant_task(cell, key)), np.array(x_best), decades,
                              ident.context_trials, settings.oracle_sigma, settings.seed + 1000 * m + 750, "cma", bar,
                              per_trial=k)
             episodes += st.episodes

@@ -43,6 +43,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -59,11 +60,18 @@ from studies.headroom.cells import (
     make_cells,
     search_constant,
     search_summary,
+    tune_single,
 )
 from studies.headroom.episodes import Runner, _env_for, kwargs_json
-from studies.headroom.identify import bias_range, cell_settings, replica_bias, summary_markdown, summary_row
+from studies.headroom.identify import (
+    bias_range,
+    cell_settings,
+    replica_objective,
+    replicas_of,
+    summary_markdown,
+    summary_row,
+)
 from studies.headroom.report import fmt
-from studies.headroom.search import SearchState
 
 #: Offset of the learners' training-scenario streams from ``--seed`` (a prime, apart from 7919 and 104729).
 LEARNER_STREAM = 1299709
@@ -355,20 +363,15 @@ def learn_sysid(ctx: CellContext, ls: LearnSettings, seed: int, runner: Runner, 
     labels, label_info = [], []
     episodes = len(probes)
     for j, sc in enumerate(scen):
-        reps = []
-        for s in rep_seeds[j * k:(j + 1) * k]:
-            reps.append((int(s), tuple(sorted({**sc, "sensor_bias": replica_bias(s, lo_b, hi_b)}.items()))))
+        reps = replicas_of(sc, rep_seeds[j * k:(j + 1) * k], lo_b, hi_b)
 
-        def objective(points: list[np.ndarray], reps=reps) -> list[tuple[float, bool]]:
-            tasks = [SwitchTask(ctx.cell.env_id, ctx.key, tuple(ctx.x_best), GainMap("fixed", tuple(map(float, x)),
-                                                                                     box_lo, box_hi), s, r)
-                     for x in points for s, r in reps]
-            res = runner.run(tasks, fn=run_switch)
-            return [(float(np.mean([q.cost for q in res[i * k:(i + 1) * k]])),
-                     any(q.penalised for q in res[i * k:(i + 1) * k])) for i in range(len(points))]
+        def task(x: np.ndarray, s: int, r: Any) -> SwitchTask:
+            return SwitchTask(ctx.cell.env_id, ctx.key, tuple(ctx.x_best),
+                              GainMap("fixed", tuple(map(float, x)), box_lo, box_hi), s, r)
 
-        st = _tune(objective, ctx.x_best, ctx.decades, ls.label_trials, ctx.settings.oracle_sigma,
-                   ctx.settings.seed + 7 * seed + 1000 * j + 333, k, bar)
+        st = tune_single(replica_objective(runner, reps, task, fn=run_switch), np.array(ctx.x_best), ctx.decades,
+                         ls.label_trials, ctx.settings.oracle_sigma, ctx.settings.seed + 7 * seed + 1000 * j + 333,
+                         "cma", bar, per_trial=k)
         episodes += st.episodes
         labels.append(st.xs[st.best_index])
         label_info.append({"seed": int(seeds[j]), "objective": st.best_value, "objective_best_constant": st.values[0]})
@@ -376,14 +379,6 @@ def learn_sysid(ctx: CellContext, ls: LearnSettings, seed: int, runner: Runner, 
     gmap, choice = fit_lookup(phis, labels_a, labels_a.min(axis=0), labels_a.max(axis=0))
     return {"gmap": gmap, "episodes": episodes, "fit": choice, "training_seeds": [int(s) for s in seeds],
             "labels": labels_a.tolist(), "training_phi": phis.tolist(), "label_objectives": label_info}
-
-
-def _tune(objective: Any, x0: np.ndarray, decades: float, n_trials: int, sigma: float, seed: int, per_trial: int,
-          bar: Any) -> SearchState:
-    from studies.headroom.cells import tune_single
-
-    return tune_single(objective, np.array(x0, dtype=float), decades, n_trials, sigma, seed, "cma", bar,
-                       per_trial=per_trial)
 
 
 # ------------------------------------------------------------------ (b) contextual linear policy, CMA-ES
@@ -446,14 +441,8 @@ def budget_matched(ctx: CellContext, episodes: int, runner: Runner, quiet: bool)
                                             carry=[ctx.x_best])
     summ = search_summary(state, ctx.decades, names)
 
-    class _LS:  # evaluate_heldout's duck type
-        law, gain_decades = ctx.law, ctx.decades
-        log10_multipliers = summ["best_log10_multipliers"]
-        heldout_costs: list[float] = []
-        heldout_early: list[bool] = []
-        heldout_penalised = 0
-
-    ls = _LS()
+    # evaluate_heldout reads law, gain_decades and log10_multipliers and sets the held-out fields.
+    ls = SimpleNamespace(law=ctx.law, gain_decades=ctx.decades, log10_multipliers=summ["best_log10_multipliers"])
     evaluate_heldout(ctx.cell, s, ls, runner)
     return {"episodes": state.episodes,
             "per_trial": per_trial, "trials": trials, "log10_multipliers": summ["best_log10_multipliers"],
@@ -542,21 +531,16 @@ def bootstrap_rel_change(learner: np.ndarray, base: np.ndarray, n_boot: int = 10
     """95 % interval of ``(mean learner - mean base) / mean base`` resampling scenarios and seeds.
 
     ``learner``: seeds x scenarios, ``base``: scenarios (the same episodes). Each draw resamples the
-    scenarios (columns, with the base alongside) and, independently, the seeds (rows)."""
-    rng = np.random.default_rng(seed)
-    s, n = learner.shape
-    out = np.empty(n_boot)
-    for b in range(n_boot):
-        cols = rng.integers(0, n, n)
-        rows = rng.integers(0, s, s)
+    seeds (rows) and, independently, the scenarios (columns, with the base alongside)."""
+    from agents.stats import bootstrap
+
+    learner, base = np.asarray(learner, dtype=float), np.asarray(base, dtype=float)
+
+    def rel(rows: np.ndarray, cols: np.ndarray) -> float:
         bb = base[cols].mean()
-        out[b] = (learner[np.ix_(rows, cols)].mean() - bb) / bb
-    lo, hi = np.percentile(out, [2.5, 97.5])
-    return float(lo), float(hi)
+        return float((learner[np.ix_(rows, cols)].mean() - bb) / bb)
 
-
-def _mean(xs: Sequence[float]) -> float:
-    return float(np.mean(xs)) if len(xs) else math.nan
+    return bootstrap(learner, n_boot, seed, statistic=rel)
 
 
 def learner_rows(doc: Mapping[str, Any], rec: Mapping[str, Any]) -> tuple[dict[str, Any], float | None]:
