@@ -24,9 +24,14 @@ postgres:
 	    apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends postgresql; \
 	  else echo "make: PostgreSQL is not installed (as root: apt-get install postgresql)"; fi; }
 
+# pytest-xdist workers: one per core, at most 8 (each holds torch and MuJoCo, about 0.5 GB); a test file stays
+# on one worker (--dist loadfile), so a module's fixtures (test_cache's one cold compilation) run once.
+# `make test TEST_WORKERS=0` runs the suite in this process.
+TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); [ $$n -gt 8 ] && n=8; echo $$n)
+
 test: $(STAMP) postgres
 	$(PY) -m ruff check .
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
 	$(MAKE) --no-print-directory docs
 	$(MAKE) --no-print-directory wheel-check
 

@@ -16,6 +16,7 @@ import shutil
 import socket
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 PG_USER = "ttpg"  # the OS user the server runs as under root
@@ -70,8 +71,18 @@ class TempPostgres:
         try:
             pwd.getpwnam(PG_USER)
         except KeyError:
-            subprocess.run(["useradd", "--system", "--no-create-home", "--shell", "/usr/sbin/nologin", PG_USER],
-                           check=True, capture_output=True)
+            res = subprocess.run(["useradd", "--system", "--no-create-home", "--shell", "/usr/sbin/nologin", PG_USER],
+                                 capture_output=True, text=True)
+            # Another test process (pytest-xdist's other worker) may be creating it at the same moment: useradd
+            # then says it exists (9) or that the user database is locked (10); what counts is that it exists.
+            for _ in range(20):
+                try:
+                    pwd.getpwnam(PG_USER)
+                    break
+                except KeyError:
+                    time.sleep(0.25)
+            else:
+                raise PostgresUnavailable(f"useradd {PG_USER} failed ({res.returncode}): {res.stderr.strip()}")
         os.chown(self.root, pwd.getpwnam(PG_USER).pw_uid, pwd.getpwnam(PG_USER).pw_gid)
 
     def start(self) -> str:

@@ -81,17 +81,24 @@ def test_shipped_configs_are_valid_and_documented():
 def test_smoke_train_save_reload_evaluate(tmp_path, cfg_path):
     heldout = short_heldout(tmp_path, heldout_of(cfg_path))
     out = tmp_path / "run"
-    # A few thousand agent steps: several PPO updates for every config (the residual one's n_steps is 512).
-    assert main(smoke_args(cfg_path, out, heldout, 2048, "--set", "eval.eval_freq=1024", "checkpoint_freq=1024")) == 0
+    # Two rollouts of the config's own n_steps (one env): two PPO updates with its own hyperparameters, an
+    # evaluation and a checkpoint after each. An episode-level config's agent step is a whole episode, so
+    # a fixed count of a few thousand steps cost it thousands of episodes for no more coverage.
+    cfg = load_config(cfg_path)
+    assert cfg["algorithm"] == "PPO", "a smoke budget for another algorithm needs its own rule here"
+    half = int(cfg["hyperparameters"]["n_steps"])
+    total = 2 * half
+    assert main(smoke_args(cfg_path, out, heldout, total, "--set", f"eval.eval_freq={half}",
+                           f"checkpoint_freq={half}")) == 0
     for name in ("model.zip", "vecnormalize.pkl", "config.yaml", "train_summary.json", "eval/evaluations.npz"):
         assert (out / name).is_file(), name
     assert any((out / "tb").rglob("events.out.tfevents.*"))
     summary = json.loads((out / "train_summary.json").read_text())
-    assert summary["timesteps"] >= 2048 and summary["episodes"] > 0 and summary["wall_time_s"] > 0
+    assert summary["timesteps"] >= total and summary["episodes"] > 0 and summary["wall_time_s"] > 0
     assert np.isfinite(summary["final_heldout_mean_cost"]) and summary["final_heldout"]["n_scenarios"] == 2
     with np.load(out / "eval" / "evaluations.npz") as ev:
-        start = [0] if load_config(cfg_path)["eval"]["at_start"] else []  # the untrained policy first
-        assert list(ev["timesteps"][:len(start) + 2]) == [*start, 1024, 2048] and ev["results"].shape[1] == 2
+        start = [0] if cfg["eval"]["at_start"] else []  # the untrained policy first
+        assert list(ev["timesteps"][:len(start) + 2]) == [*start, half, total] and ev["results"].shape[1] == 2
     assert latest_checkpoint(out / "checkpoints").steps == summary["timesteps"]
 
     policy = load_trained_policy(out)

@@ -1,5 +1,10 @@
 """Compiled once per machine: a fresh process loads the step from numba's disk cache (tt_envs.jit,
-envs/compiled.py), compiles nothing, and gets bit-equal results; a stale or damaged cache is rebuilt."""
+envs/compiled.py), compiles nothing, and gets bit-equal results; a stale or damaged cache is rebuilt.
+
+The processes run a copy of the package with its cache in the copy's own folders (a writable install's
+default), compiled cold once for the module; each test copies that copy, cache and all, so the module
+pays for one cold compilation of the three steps and one recompilation of the planar step per test that
+invalidates a cache. Where ``NUMBA_CACHE_DIR`` sends the files is test_the_cache_folder_follows_..."""
 
 from __future__ import annotations
 
@@ -47,51 +52,72 @@ PROBE = textwrap.dedent("""
 ENVS = ["TargetTrack-Planar-v0", "TargetTrack-PUMA-v0", "TargetTrack-Stewart-v0"]
 
 
-def _probe(cache_dir: Path, envs: list[str], pythonpath: Path = ROOT) -> dict:
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache_dir), "PYTHONPATH": str(pythonpath)}
+def _probe(package: Path, envs: list[str]) -> dict:
+    """The probe in a fresh process importing the tt_envs under ``package``, numba's cache in that package's
+    folders (``NUMBA_CACHE_DIR`` unset: numba's default, ``__pycache__`` beside each source)."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"} | {"PYTHONPATH": str(package)}
     proc = subprocess.run([sys.executable, "-c", PROBE, *envs], capture_output=True, text=True, env=env,
-                          cwd=pythonpath, timeout=600)
+                          cwd=package, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return {**json.loads(proc.stdout.strip().splitlines()[-1]), "stderr": proc.stderr}
 
 
-def test_second_process_compiles_nothing_and_matches_the_first(tmp_path):
-    first = _probe(tmp_path, ENVS)
-    assert first["compiles"] > 0  # an empty cache folder: the first process compiles
-    second = _probe(tmp_path, ENVS)
+def _copy(src: Path, dst: Path) -> Path:
+    """A copy of a package folder, compiled cache included (copytree keeps the files' times, which numba's
+    index checks, so the copy's cache stays valid: its files are keyed on names relative to the sources)."""
+    shutil.copytree(src, dst)
+    return dst
+
+
+@pytest.fixture(scope="module")
+def compiled(tmp_path_factory) -> tuple[Path, dict]:
+    """A copy of the package whose first process compiled every env's step into the package's own
+    ``__pycache__`` (the cache folder of a writable install): the one cold compilation of this module,
+    shared by its tests (each works on its own copy of this one)."""
+    package = tmp_path_factory.mktemp("compiled")
+    shutil.copytree(ROOT / "tt_envs", package / "tt_envs", ignore=shutil.ignore_patterns("__pycache__"))
+    first = _probe(package, ENVS)
+    assert first["compiles"] > 0  # no cache yet: the first process compiles
+    return package, first
+
+
+def test_second_process_compiles_nothing_and_matches_the_first(compiled):
+    package, first = compiled
+    second = _probe(package, ENVS)
     assert second["compiles"] == 0, "a fresh process compiled again: the cache did not apply"
     assert second["results"] == first["results"]
-    steps = list((tmp_path / "tt-envs" / "steps").glob("*/step_*.py"))
-    assert len(steps) == 3  # one generated step per (robot, law), in NUMBA_CACHE_DIR
+    steps = list((package / "tt_envs" / "__pycache__" / "tt-envs" / "steps").glob("*/step_*.py"))
+    assert len(steps) == 3  # one generated step per (robot, law), in the package's cache folder
 
 
-def test_a_damaged_cache_is_rebuilt_not_trusted(tmp_path):
+def test_a_damaged_cache_is_rebuilt_not_trusted(compiled, tmp_path):
+    package = _copy(compiled[0], tmp_path / "pkg")
     envs = ENVS[:1]
-    first = _probe(tmp_path, envs)
-    damaged = [p for p in tmp_path.rglob("*") if p.suffix in (".nbi", ".nbc")]
+    want = {e: compiled[1]["results"][e] for e in envs}
+    valid = _probe(package, envs)  # the copy's cache is valid before it is damaged
+    assert valid["compiles"] == 0 and valid["results"] == want
+    damaged = [p for p in package.rglob("*") if p.suffix in (".nbi", ".nbc")]
     assert damaged
     for i, path in enumerate(damaged):  # truncated files and foreign bytes
         path.write_bytes(path.read_bytes()[:40] if i % 2 else b"not a numba cache file")
-    for step in (tmp_path / "tt-envs" / "steps").glob("*/step_*.py"):
+    for step in (package / "tt_envs" / "__pycache__" / "tt-envs" / "steps").glob("*/step_*.py"):
         step.write_text("raise RuntimeError('a damaged generated step module')\n")
-    second = _probe(tmp_path, envs)
+    second = _probe(package, envs)
     assert second["compiles"] > 0 and "unreadable numba cache" in second["stderr"]
-    assert second["results"] == first["results"]
-    third = _probe(tmp_path, envs)  # what the second process wrote back is a valid cache
-    assert third["compiles"] == 0 and third["results"] == first["results"]
+    assert second["results"] == want
+    third = _probe(package, envs)  # what the second process wrote back is a valid cache
+    assert third["compiles"] == 0 and third["results"] == want
 
 
-def test_an_edit_in_another_module_rebuilds_the_step(tmp_path):
+def test_an_edit_in_another_module_rebuilds_the_step(compiled, tmp_path):
     """numba checks only the timestamp of a function's own file; the step inlines kernels of other
-    modules. Edit a callee (the contact law, in tasks/kernels.py) in a copy of the package: the next
-    process must compile again and see the edit."""
-    copy = tmp_path / "src"
-    shutil.copytree(ROOT / "tt_envs", copy / "tt_envs", ignore=shutil.ignore_patterns("__pycache__"))
-    cache = tmp_path / "cache"
+    modules. Edit a callee (the contact law, in tasks/kernels.py) in a copy of the package whose cache is
+    valid: the next process must compile again and see the edit."""
+    package = _copy(compiled[0], tmp_path / "pkg")
     envs = ENVS[:1]
-    before = _probe(cache, envs, pythonpath=copy)
-    assert _probe(cache, envs, pythonpath=copy)["compiles"] == 0
-    kernels = copy / "tt_envs" / "tasks" / "kernels.py"
+    before = _probe(package, envs)
+    assert before["compiles"] == 0 and before["results"] == {e: compiled[1]["results"][e] for e in envs}
+    kernels = package / "tt_envs" / "tasks" / "kernels.py"
     text = kernels.read_text()
     marker = "def contact_force("
     assert marker in text
@@ -109,7 +135,7 @@ def test_an_edit_in_another_module_rebuilds_the_step(tmp_path):
                 out[i] *= 2.0
             return 2.0 * fn
         """) + tail[body_end:])
-    after = _probe(cache, envs, pythonpath=copy)
+    after = _probe(package, envs)
     assert after["compiles"] > 0
     assert after["results"] != before["results"]
 
