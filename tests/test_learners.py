@@ -168,7 +168,7 @@ def test_resume_and_report(run, monkeypatch):
 @pytest.mark.parametrize(("extra", "message"), [
     (["--label-scenarios", "1"], "--label-scenarios=1 must be >= 2"),
     (["--batch", "9", "--pool", "3"], "--batch=9 must be <= --pool=3"),
-    (["--learners", "ppo"], "--learners=['ppo']: allowed ['sysid', 'contextual']"),
+    (["--learners", "ppo"], "--learners=['ppo']: allowed ['sysid', 'contextual', 'teacher_student']"),
     (["--t-id", "0"], "--t-id=0.0 must be a number of seconds > 0"),
     (["--t-id", "99"], "--t-id=99.0 must be shorter than planar-stationary's episode"),
     (["--min-headroom", "0.5"], "no identified cell"),

@@ -168,14 +168,16 @@ def build_parser() -> argparse.ArgumentParser:
     ir.add_argument("--cells", type=Path, default=DEFAULT_OUT, help="the headroom map's folder (its cells/)")
     ir.add_argument("--out", type=Path, default=Path("results/identification"))
     ln = sub.add_parser("learn", help="learners that identify the scenario at T_id, then switch gains once "
-                                      "(SysID + lookup, contextual CMA-ES), with budget-matched constants")
+                                      "(SysID + lookup, contextual CMA-ES, PPO teacher and student), with "
+                                      "budget-matched constants")
     ln.add_argument("--robots", nargs="+", default=None, help="default: every robot with an identified cell")
     ln.add_argument("--families", nargs="+", default=None, help="default: every family with an identified cell")
     ln.add_argument("--min-headroom", type=float, default=0.10,
                     help="cells whose identifiable headroom is at least this (default 0.10)")
     ln.add_argument("--t-id", type=float, default=1.0, help="seconds of best constant before the switch (default 1)")
     ln.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="learner seeds (default 0 1 2)")
-    ln.add_argument("--learners", nargs="+", default=["sysid", "contextual"], help="sysid, contextual")
+    ln.add_argument("--learners", nargs="+", default=["sysid", "contextual"],
+                    help="sysid, contextual, teacher_student (default sysid contextual)")
     ln.add_argument("--label-scenarios", type=int, default=100, help="sysid: training scenarios labelled (100)")
     ln.add_argument("--label-replicas", type=int, default=2, help="sysid: replicas per label (2)")
     ln.add_argument("--label-trials", type=int, default=8, help="sysid: CMA-ES trials per label (8)")
@@ -183,6 +185,13 @@ def build_parser() -> argparse.ArgumentParser:
     ln.add_argument("--batch", type=int, default=8, help="contextual: scenarios per generation (8)")
     ln.add_argument("--generations", type=int, default=12, help="contextual: CMA-ES generations (12)")
     ln.add_argument("--sigma", type=float, default=0.1, help="contextual: CMA-ES step (0.1)")
+    ln.add_argument("--teacher-episodes", type=int, default=None,
+                    help="teacher_student: PPO episodes (default: the sysid budget minus --student-scenarios)")
+    ln.add_argument("--teacher-rollout", type=int, default=100, help="teacher_student: episodes per PPO update (100)")
+    ln.add_argument("--teacher-span", type=float, default=0.5,
+                    help="teacher_student: decades of gain either side of the best constant (0.5)")
+    ln.add_argument("--student-scenarios", type=int, default=200,
+                    help="teacher_student: training scenarios probed and labelled by the teacher (200)")
     ln.add_argument("--no-budget-matched", action="store_true", help="skip the budget-matched constants")
     ln.add_argument("--workers", type=int, default=1, help="episode processes (default 1)")
     ln.add_argument("--cells", type=Path, default=DEFAULT_OUT, help="the headroom map's folder (its cells/)")
@@ -381,14 +390,17 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 
 def cmd_learn(args: argparse.Namespace) -> int:
+    import dataclasses
     import importlib.util
     import json
 
     from studies.headroom.identify import cell_settings
-    from studies.headroom.learners import LearnSettings, check_learn_settings, learn_cell
+    from studies.headroom.learners import LearnSettings, check_learn_settings, learn_cell, sysid_episodes
 
-    if importlib.util.find_spec("cmaes") is None:
-        raise ConfigError("the 'cmaes' package is missing (pip install cmaes, or the train extra)")
+    need = ["cmaes"] + (["torch", "stable_baselines3"] if "teacher_student" in args.learners else [])
+    missing = [m for m in need if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ConfigError(f"the packages {missing} are missing (pip install the train extra)")
     if isinstance(args.workers, bool) or args.workers < 1:
         raise ConfigError(f"--workers={args.workers!r} must be >= 1")
     if not (math.isfinite(args.min_headroom) and args.min_headroom < 1):
@@ -396,7 +408,12 @@ def cmd_learn(args: argparse.Namespace) -> int:
     ls = LearnSettings(t_id=args.t_id, seeds=tuple(args.seeds), learners=tuple(args.learners),
                        label_scenarios=args.label_scenarios, label_replicas=args.label_replicas,
                        label_trials=args.label_trials, pool=args.pool, batch=args.batch,
-                       generations=args.generations, sigma=args.sigma, budget_matched=not args.no_budget_matched)
+                       generations=args.generations, sigma=args.sigma, budget_matched=not args.no_budget_matched,
+                       teacher_rollout=args.teacher_rollout, teacher_span=args.teacher_span,
+                       student_scenarios=args.student_scenarios)
+    # Unless given, matched to sysid's budget, so that the two share the budget-matched constant.
+    ls = dataclasses.replace(ls, teacher_episodes=sysid_episodes(ls) - ls.student_scenarios
+                             if args.teacher_episodes is None else args.teacher_episodes)
     check_learn_settings(ls)
     from tt_envs.scenarios import ROBOT_ENV_IDS
 

@@ -21,12 +21,19 @@ The learners differ in ``g``:
 * ``contextual`` (a contextual gain policy tuned black-box): ``g(phi) = b + W z(phi)`` with ``z`` the
   features standardised over a pool of training scenarios; ``(W, b)`` by CMA-ES started at
   ``W = 0, b = best constant`` (the constant itself is the first candidate), each generation scored on a
-  fresh batch of ``--batch`` training scenarios (all candidates of a generation on the same batch).
+  fresh batch of ``--batch`` training scenarios (all candidates of a generation on the same batch);
+* ``teacher_student`` (RMA-style: :mod:`studies.headroom.teacher`): an SB3 PPO teacher sees the privileged
+  scenario parameters and picks, once per episode, gains within ``--teacher-span`` decades of the best
+  constant (``--teacher-episodes`` training scenarios, one episode each); a student MLP regresses the
+  teacher's gains on ``phi`` of ``--student-scenarios`` further training scenarios (probes), or the
+  labels' mean where the MLP does not predict held-back labels better.
 
 The *budget-matched constant* is the cell's best constant re-searched (same law, same box, the cell's
 search: Latin hypercube then CMA-ES restarts) with the learner's whole episode count, oracle labels and
 feature probes included; the extra budget goes into more training scenarios per trial (the cell's 128
-trials are kept), which is where a constant tuned on 6 scenarios is weakest.
+trials are kept), which is where a constant tuned on 6 scenarios is weakest. The search depends on the cell
+and the episode count alone, so a learner with another's count shares that learner's constant (its entry
+says ``shared_from``): teacher_student's default budget is sysid's.
 
 Seeds: a learner seed draws its own training scenarios (a stream of ``--seed + LEARNER_STREAM + 1000 *
 seed``) minus every held-out draw and evaluation seed; held-out scenarios are only scored, never seen in
@@ -41,7 +48,6 @@ import json
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -51,60 +57,36 @@ import numpy as np
 from agents.config import ConfigError
 from studies.headroom.cells import (
     LAW_SHORT,
-    Cell,
-    HeadroomSettings,
     _progress,
-    _scenario_items,
-    base_kwargs,
     evaluate_heldout,
-    make_cells,
     search_constant,
     search_summary,
     tune_single,
 )
-from studies.headroom.episodes import Runner, _env_for, kwargs_json
+from studies.headroom.episodes import Runner
 from studies.headroom.identify import (
-    bias_range,
-    cell_settings,
     replica_objective,
     replicas_of,
     summary_markdown,
     summary_row,
 )
 from studies.headroom.report import fmt
-
-#: Offset of the learners' training-scenario streams from ``--seed`` (a prime, apart from 7919 and 104729).
-LEARNER_STREAM = 1299709
-#: Offset of the label replicas' seed stream (per learner seed).
-LABEL_REPLICA_STREAM = 15485863
-LEARNERS = ("sysid", "contextual")
-
-#: (name, meaning) of each entry of ``phi``, in order.
-FEATURES: tuple[tuple[str, str], ...] = (
-    ("log10_desired_force", "task block: log10 desired force (N)"),
-    ("log10_amplitude", "task block: log10 trajectory amplitude (m)"),
-    ("log10_period", "task block: log10 trajectory period (s)"),
-    ("log10_stiffness_estimate", "adapt block at T_id: log10 online stiffness estimate / nominal"),
-    ("contact_fraction", "adapt block at T_id: contact fraction"),
-    ("log10_force_error", "log10 of the first step's force-error integral (-reward_force)"),
-    ("log10_position_error", "log10 of the first step's tracking-error integral (-reward_position)"),
-    ("log10_peak_force", "log10 of the first step's peak normal force / desired force"),
+from studies.headroom.switch import (
+    FEATURES,
+    CellContext,
+    GainMap,
+    LearnSettings,
+    SwitchTask,
+    _standardise,
+    run_switch,
+    sysid_episodes,
 )
 
-
-@dataclass(frozen=True)
-class LearnSettings:
-    t_id: float  # s: the identification step
-    seeds: tuple[int, ...]
-    learners: tuple[str, ...]
-    label_scenarios: int  # sysid: M training scenarios with oracle labels
-    label_replicas: int
-    label_trials: int
-    pool: int  # contextual: training scenarios the batches are drawn from
-    batch: int  # contextual: scenarios per generation
-    generations: int
-    sigma: float  # contextual: CMA-ES step (log10 gain per standardised feature unit)
-    budget_matched: bool = True
+#: Offset of the label replicas' seed stream (per learner seed).
+LABEL_REPLICA_STREAM = 15485863
+LEARNERS = ("sysid", "contextual", "teacher_student")
+#: Learners whose entries hold per-scenario gain labels (``labels``, ``training_phi``), the figure's first.
+LABELLED = ("sysid", "teacher_student")
 
 
 def check_learn_settings(s: LearnSettings) -> None:
@@ -126,179 +108,22 @@ def check_learn_settings(s: LearnSettings) -> None:
         raise ConfigError(f"--learners={list(s.learners)!r}: allowed {list(LEARNERS)}")
     if not s.seeds or any(isinstance(v, bool) or not isinstance(v, int) or v < 0 for v in s.seeds):
         raise ConfigError(f"--seeds={list(s.seeds)!r} must be integers >= 0")
+    if "teacher_student" in s.learners:
+        # Checked only when the learner runs: the default --teacher-episodes follows sysid's budget, which a
+        # tiny sysid run can push below zero.
+        for name, v, least in (("--teacher-episodes", s.teacher_episodes, 1),
+                               ("--teacher-rollout", s.teacher_rollout, 2),
+                               ("--student-scenarios", s.student_scenarios, 4)):
+            if isinstance(v, bool) or not isinstance(v, int) or v < least:
+                raise ConfigError(f"{name}={v!r} must be an integer >= {least}"
+                                  + (" (default: the sysid budget minus --student-scenarios)"
+                                     if name == "--teacher-episodes" else ""))
+        if s.teacher_episodes % s.teacher_rollout:
+            raise ConfigError(f"--teacher-episodes={s.teacher_episodes} must be a multiple of --teacher-rollout="
+                              f"{s.teacher_rollout} (PPO updates on whole rollouts)")
+        if not (isinstance(s.teacher_span, (int, float)) and math.isfinite(s.teacher_span) and s.teacher_span > 0):
+            raise ConfigError(f"--teacher-span={s.teacher_span!r} must be a number of decades > 0")
 
-
-# ------------------------------------------------------------------ the gain map and one episode
-@dataclass(frozen=True)
-class GainMap:
-    """``phi -> log10 multipliers`` held after ``T_id`` (picklable: tuples only).
-
-    ``kind``: ``"fixed"`` (``b``, whatever ``phi``: a label's trial), ``"linear"`` (``b + W z``) or ``"knn"``
-    (the mean label of the ``k`` training scenarios nearest in ``z``); ``z = (phi - mean) / std``."""
-
-    kind: str
-    b: tuple[float, ...]
-    lo: tuple[float, ...]
-    hi: tuple[float, ...]
-    mean: tuple[float, ...] = ()
-    std: tuple[float, ...] = ()
-    w: tuple[float, ...] = ()  # linear: W row-major (gains x features)
-    train_z: tuple[float, ...] = ()  # knn: M x features, row-major
-    train_y: tuple[float, ...] = ()  # knn: M x gains
-    k: int = 1
-    # z is clipped to the range the training features spanned: a feature beyond it (a scenario unlike any
-    # trained on) does not extrapolate the map (a linear policy's unclipped extrapolation cost 5x the
-    # constant on one PUMA held-out scenario).
-    zlo: tuple[float, ...] = ()
-    zhi: tuple[float, ...] = ()
-
-    def __call__(self, phi: np.ndarray) -> np.ndarray:
-        n = len(self.b)
-        if self.kind == "fixed":
-            x = np.asarray(self.b, dtype=float)
-        else:
-            z = (np.asarray(phi, dtype=float) - np.asarray(self.mean)) / np.asarray(self.std)
-            if self.zlo:
-                z = np.clip(z, np.asarray(self.zlo), np.asarray(self.zhi))
-            if self.kind == "linear":
-                x = np.asarray(self.b) + np.asarray(self.w).reshape(n, -1) @ z
-            else:
-                tz = np.asarray(self.train_z).reshape(-1, len(z))
-                ty = np.asarray(self.train_y).reshape(-1, n)
-                near = np.argsort(np.linalg.norm(tz - z, axis=1), kind="stable")[:self.k]
-                x = ty[near].mean(axis=0)
-        return np.clip(x, np.asarray(self.lo), np.asarray(self.hi))
-
-
-@dataclass(frozen=True)
-class SwitchTask:
-    """One episode: the constant ``x0`` for the first agent step, then ``gmap(phi)`` to the end."""
-
-    env_id: str
-    env_kwargs_json: str  # agent_dt = T_id, adaptation_obs on
-    x0: tuple[float, ...]
-    gmap: GainMap | None  # None: a probe (stop after the first step, return phi)
-    seed: int
-    scenario: tuple[tuple[str, Any], ...] | None = None
-
-
-@dataclass(frozen=True)
-class SwitchResult:
-    cost: float  # -return (the whole episode); nan for a probe
-    penalised: bool  # ended at the force limit or diverged
-    phi: tuple[float, ...]
-    x1: tuple[float, ...]  # the gains switched to (empty: a probe, or the episode ended before T_id)
-    ended_before_switch: bool
-
-
-def features(env: Any, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
-    """``phi`` (:data:`FEATURES`) after the first agent step."""
-    base = env.unwrapped
-    blocks, at = {}, 0
-    for name, size, _ in base.observation_layout:
-        blocks[name] = np.asarray(obs[at:at + size], dtype=float)
-        at += size
-    task, adapt = blocks["task"], blocks["adapt"]
-    fd = max(float(task[0]), 1e-9)
-    return np.array([
-        math.log10(fd), math.log10(max(float(task[1]), 1e-9)), math.log10(max(float(task[2]), 1e-9)),
-        float(adapt[3]), float(adapt[4]),
-        math.log10(1e-6 + max(-float(info["reward_force"]), 0.0)),
-        math.log10(1e-6 + max(-float(info["reward_position"]), 0.0)),
-        math.log10(1e-3 + max(float(info["max_normal_force"]), 0.0) / fd),
-    ])
-
-
-def run_switch(task: SwitchTask) -> SwitchResult:
-    env = _env_for(task)
-    base = env.unwrapped
-    decades = float(base.gain_decades)
-    options = None if task.scenario is None else {"scenario": dict(task.scenario)}
-    env.reset(seed=int(task.seed), options=options)
-    obs, reward, terminated, truncated, info = env.step(np.clip(np.asarray(task.x0) / decades, -1.0, 1.0))
-    total = float(reward)
-    phi = features(env, obs, info)
-    if task.gmap is None:
-        return SwitchResult(math.nan, False, tuple(phi.tolist()), (), bool(terminated or truncated))
-    x1: tuple[float, ...] = ()
-    early = bool(terminated or truncated)
-    if not early:
-        x = task.gmap(phi)
-        x1 = tuple(float(v) for v in x)
-        action = np.clip(x / decades, -1.0, 1.0)
-        while not (terminated or truncated):
-            _, reward, terminated, truncated, info = env.step(action)
-            total += float(reward)
-    metrics = info.get("episode_metrics", {})
-    cost = float(metrics.get("cost", -total))
-    pen = bool(metrics.get("diverged", 0.0) or metrics.get("force_limit_exceeded", 0.0))
-    return SwitchResult(cost if math.isfinite(cost) else 1e12, pen, tuple(phi.tolist()), x1, early)
-
-
-# ------------------------------------------------------------------ a cell's context
-@dataclass
-class CellContext:
-    cell: Cell
-    doc: dict[str, Any]
-    settings: HeadroomSettings
-    law: str
-    names: list[str]
-    x_best: np.ndarray
-    decades: float
-    key: str  # the switch env's keywords (JSON)
-    bias: tuple[float, float]
-
-    @classmethod
-    def of(cls, doc: dict[str, Any], t_id: float) -> CellContext:
-        cell = make_cells([doc["robot"]], [doc["family"]])[0]
-        settings = cell_settings(doc)
-        law = doc["best_constant_law"]
-        ld = doc["laws"][law]
-        names = list(ld["log10_multipliers"])
-        decades = float(ld["gain_decades"])
-        kw = base_kwargs(cell, settings, law, decades)
-        kw.update(agent_dt=float(t_id), adaptation_obs=True)
-        return cls(cell, doc, settings, law, names, np.array([float(ld["log10_multipliers"][g]) for g in names]),
-                   decades, kwargs_json(kw), bias_range(cell, settings, law, decades))
-
-    def heldout_tasks(self, gmap: GainMap) -> list[SwitchTask]:
-        return [SwitchTask(self.cell.env_id, self.key, tuple(self.x_best), gmap, self.settings.eval_seed + i,
-                           _scenario_items(self.cell, i)) for i in range(len(self.cell.heldout.scenarios))]
-
-    def training_stream(self, seed: int, n: int, offset: int = 0) -> list[int]:
-        """Scenario seeds ``[offset, offset + n)`` of learner seed ``seed``'s stream, never a held-out seed."""
-        from agents.tune import training_seeds as stream
-
-        bad = self.cell.forbidden_seeds(self.settings.eval_seed)
-        seeds = [s for s in stream(self.settings.seed + LEARNER_STREAM + 1000 * seed, offset + n + len(bad))
-                 if s not in bad]
-        return list(dict.fromkeys(seeds))[offset:offset + n]
-
-    def scenarios_of(self, seeds: Sequence[int]) -> list[dict[str, Any]]:
-        """The training scenario each seed draws (the training env's randomisation, the cell's family)."""
-        import gymnasium as gym
-
-        from studies.headroom.cells import train_kwargs
-
-        env = gym.make(self.cell.env_id, **train_kwargs(self.cell, self.settings, self.law, self.decades))
-        try:
-            out = []
-            for s in seeds:
-                env.reset(seed=int(s))
-                out.append({k: v for k, v in env.unwrapped.scenario.items() if k != "name"})
-        finally:
-            env.close()
-        return out
-
-    def train_tasks(self, seeds: Sequence[int], scen: Sequence[Mapping[str, Any]], gmap: GainMap | None
-                    ) -> list[SwitchTask]:
-        return [SwitchTask(self.cell.env_id, self.key, tuple(self.x_best), gmap, int(s), tuple(sorted(sc.items())))
-                for s, sc in zip(seeds, scen, strict=True)]
-
-
-def _standardise(phis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    mean, std = phis.mean(axis=0), phis.std(axis=0)
-    return mean, np.where(std > 1e-9, std, 1.0)  # a feature that does not vary: z = 0 everywhere
 
 
 # ------------------------------------------------------------------ (a) SysID + lookup
@@ -451,6 +276,19 @@ def budget_matched(ctx: CellContext, episodes: int, runner: Runner, quiet: bool)
 
 
 # ------------------------------------------------------------------ a cell
+def _learner(name: str) -> Any:
+    if name == "teacher_student":
+        from studies.headroom.teacher import learn_teacher_student  # torch and SB3 only when it runs
+
+        return learn_teacher_student
+    return {"sysid": learn_sysid, "contextual": learn_contextual}[name]
+
+
+def _episodes(runs: Mapping[str, Any]) -> int | None:
+    """A learner's episode count (its largest over seeds), None before it has run."""
+    return int(max(r["episodes"] for r in runs.values())) if runs else None
+
+
 def learner_path(out: Path, cell_name: str) -> Path:
     return out / "learners" / f"{cell_name}.json"
 
@@ -489,11 +327,11 @@ def learn_cell(doc: dict[str, Any], ls: LearnSettings, runner: Runner, out: Path
             if str(seed) in runs:
                 continue
             t0 = time.perf_counter()
-            total = (ls.label_scenarios * (1 + ls.label_trials * ls.label_replicas) if name == "sysid"
-                     else ls.pool + ls.generations * ls.batch * 16) + nh
+            total = {"sysid": sysid_episodes(ls), "contextual": ls.pool + ls.generations * ls.batch * 16,
+                     "teacher_student": ls.teacher_episodes + ls.student_scenarios}[name] + nh
             bar = _progress(total, f"{ctx.cell.name} {name} seed {seed}", quiet)
             try:
-                fit = (learn_sysid if name == "sysid" else learn_contextual)(ctx, ls, seed, runner, bar)
+                fit = _learner(name)(ctx, ls, seed, runner, bar)
                 res = runner.run(ctx.heldout_tasks(fit["gmap"]), fn=run_switch)
                 bar.update(len(res))
             finally:
@@ -515,13 +353,18 @@ def learn_cell(doc: dict[str, Any], ls: LearnSettings, runner: Runner, out: Path
             runs = rec["learners"].get(name, {})
             if not runs or name in bm:
                 continue
-            eps = int(max(r["episodes"] for r in runs.values()))
-            entry = budget_matched(ctx, eps, runner, quiet)
+            eps = _episodes(runs)
+            # The search is a function of the cell and the episode count alone, so another learner's constant
+            # with the same count is the one this search would find: shared, not re-run.
+            same = [o for o, b in sorted(bm.items())
+                    if "shared_from" not in b and _episodes(rec["learners"].get(o, {})) == eps]
+            entry = {**bm[same[0]], "shared_from": same[0]} if same else budget_matched(ctx, eps, runner, quiet)
             bm[name] = entry
             atomic_write_json(path, rec)
             if not quiet:
                 print(f"tt-headroom: {ctx.cell.name} budget-matched constant for {name} ({eps} episodes, "
-                      f"{LAW_SHORT[ctx.law]}): held-out mean {np.mean(entry['heldout_costs']):.4g}")
+                      f"{LAW_SHORT[ctx.law]}" + (f", shared with {same[0]}" if same else "")
+                      + f"): held-out mean {np.mean(entry['heldout_costs']):.4g}")
     return rec
 
 
@@ -588,6 +431,15 @@ def learner_rows(doc: Mapping[str, Any], rec: Mapping[str, Any]) -> tuple[dict[s
             entry["budget_matched_episodes"] = int(bm["episodes"])
             entry["rel_change_vs_budget_matched_ci95"] = list(bootstrap_rel_change(first, bmc[:n]))
             entry["beats_budget_matched"] = bool(entry["rel_change_vs_budget_matched_ci95"][1] < 0)
+            if "shared_from" in bm:
+                entry["budget_matched_shared_from"] = bm["shared_from"]
+        if all("teacher" in runs[s] for s in seeds):
+            # The privileged teacher on the same held-out episodes (scored, never chosen on): the student's
+            # result against what the teacher it copies reaches.
+            tc = np.array([runs[s]["teacher"]["heldout_costs"] for s in seeds], dtype=float)
+            entry["teacher_mean"] = float(tc[:, :n].mean())
+            entry["teacher_rel_change"] = (entry["teacher_mean"] - bc) / bc
+            entry["student_chosen"] = [runs[s]["fit"]["chosen"] for s in seeds]
         out[name] = entry
     bm_mean = None
     if bm_all:
@@ -626,13 +478,26 @@ def learners_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
                    f"[{100 * bci[0]:+.1f}, {100 * bci[1]:+.1f}] %")
                 + f" | {e['ended_early_all_max']} / {e['best_constant_ended_early_all']} | {fmt(e['mean_all'])} |")
     lines.append("")
+    ts = [(r, r["learners"]["teacher_student"]) for r in rows if "teacher_mean" in r.get("learners", {}).get(
+        "teacher_student", {})]
+    if ts:
+        lines += ["teacher_student's teacher: the PPO teacher's own gains (chosen on the privileged scenario "
+                  "parameters) on the same held-out episodes, scored only; the student copies it from the features. "
+                  "student: the model the validation split chose per seed.", "",
+                  "| robot | family | mean (student) | teacher | teacher's change vs best constant | "
+                  "student model per seed |",
+                  "|---|---|---|---|---|---|"]
+        for r, e in ts:
+            lines.append(f"| {r['robot']} | {r['family']} | {fmt(e['mean'])} | {fmt(e['teacher_mean'])} | "
+                         f"{100 * e['teacher_rel_change']:+.1f} % | {', '.join(e['student_chosen'])} |")
+        lines.append("")
     return "\n".join(lines)
 
 
 def plot_gains(out: Path, docs: Sequence[Mapping[str, Any]]) -> Path | None:
     """One panel per cell with learners: the gain whose labels vary most against the feature most correlated
-    with it; training labels (grey), the held-out gains each learner switched to (seed 0), the best constant
-    (dashed)."""
+    with it; training labels (grey: sysid's oracle labels, else the teacher's), the held-out gains each learner
+    switched to (seed 0), the best constant (dashed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -646,25 +511,26 @@ def plot_gains(out: Path, docs: Sequence[Mapping[str, Any]]) -> Path | None:
         if not lp.is_file():
             continue
         rec = json.loads(lp.read_text())
-        sysid = rec.get("learners", {}).get("sysid", {})
-        if not sysid:
+        src = next((n for n in LABELLED if rec.get("learners", {}).get(n)), None)
+        if src is None:
             continue
-        first = sysid[sorted(sysid, key=int)[0]]
+        runs = rec["learners"][src]
+        first = runs[sorted(runs, key=int)[0]]
         labels, phis = np.asarray(first["labels"]), np.asarray(first["training_phi"])
         g = int(np.argmax(labels.var(axis=0)))
         corr = [abs(np.corrcoef(phis[:, f], labels[:, g])[0, 1]) if phis[:, f].std() > 1e-12 else 0.0
                 for f in range(phis.shape[1])]
         f = int(np.nanargmax(corr))
-        panels.append((doc, rec, g, f))
+        panels.append((doc, rec, src, g, f))
     if not panels:
         return None
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
-    for ax, (doc, rec, g, f) in zip(axes[0], panels, strict=True):
+    for ax, (doc, rec, src, g, f) in zip(axes[0], panels, strict=True):
         runs = rec["learners"]
-        first = runs["sysid"][sorted(runs["sysid"], key=int)[0]]
+        first = runs[src][sorted(runs[src], key=int)[0]]
         ax.scatter(np.asarray(first["training_phi"])[:, f], np.asarray(first["labels"])[:, g], s=10, c="0.7",
-                   label="training labels (sysid, seed 0)")
-        for name, color in (("sysid", "C0"), ("contextual", "C1")):
+                   label=f"training labels ({src}, seed 0)")
+        for name, color in zip(LEARNERS, ("C0", "C1", "C2"), strict=True):
             if name not in runs:
                 continue
             r = runs[name][sorted(runs[name], key=int)[0]]
