@@ -3,8 +3,8 @@ envs/compiled.py), compiles nothing, and gets bit-equal results; a stale or dama
 
 The processes run a copy of the package with its cache in the copy's own folders (a writable install's
 default), compiled cold once for the module; each test copies that copy, cache and all, so the module
-pays for one cold compilation of the three steps and one recompilation of the planar step per test that
-invalidates a cache. Where ``NUMBA_CACHE_DIR`` sends the files is test_the_cache_folder_follows_..."""
+pays for one cold compilation of the three steps and one compilation of the planar step per test that
+starts cold or invalidates a cache. Where ``NUMBA_CACHE_DIR`` sends the files is test_the_cache_folder_follows_..."""
 
 from __future__ import annotations
 
@@ -74,11 +74,18 @@ def compiled(tmp_path_factory) -> tuple[Path, dict]:
     """A copy of the package whose first process compiled every env's step into the package's own
     ``__pycache__`` (the cache folder of a writable install): the one cold compilation of this module,
     shared by its tests (each works on its own copy of this one)."""
-    package = tmp_path_factory.mktemp("compiled")
-    shutil.copytree(ROOT / "tt_envs", package / "tt_envs", ignore=shutil.ignore_patterns("__pycache__"))
-    first = _probe(package, ENVS)
-    assert first["compiles"] > 0  # no cache yet: the first process compiles
-    return package, first
+    package = _fresh(tmp_path_factory.mktemp("compiled"))
+    planar = _probe(package, ENVS[:1])
+    assert planar["compiles"] > 0  # no cache yet: the first process compiles
+    first = _probe(package, ENVS)  # the planar step from the cache, the other two compiled
+    assert 0 < first["compiles"] and first["results"][ENVS[0]] == planar["results"][ENVS[0]]
+    return package, first | {"planar_compiles": planar["compiles"]}
+
+
+def _fresh(folder: Path) -> Path:
+    """A copy of the package with no compiled cache."""
+    shutil.copytree(ROOT / "tt_envs", folder / "tt_envs", ignore=shutil.ignore_patterns("__pycache__"))
+    return folder
 
 
 def test_second_process_compiles_nothing_and_matches_the_first(compiled):
@@ -88,6 +95,21 @@ def test_second_process_compiles_nothing_and_matches_the_first(compiled):
     assert second["results"] == first["results"]
     steps = list((package / "tt_envs" / "__pycache__" / "tt-envs" / "steps").glob("*/step_*.py"))
     assert len(steps) == 3  # one generated step per (robot, law), in the package's cache folder
+
+
+def test_processes_starting_together_compile_each_function_once(compiled, tmp_path):
+    """Two processes on one cold cache (workers starting together): one compiles each function, the
+    other waits for its lock and loads it (tt_envs.jit.CheckedCache); between them they compile what one
+    cold process does, and both get the cached process's results."""
+    package = _fresh(tmp_path / "pkg")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"} | {"PYTHONPATH": str(package)}
+    procs = [subprocess.Popen([sys.executable, "-c", PROBE, ENVS[0]], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, env=env, cwd=package) for _ in range(2)]
+    outs = [p.communicate(timeout=600) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [err[-2000:] for _, err in outs]
+    runs = [json.loads(out.strip().splitlines()[-1]) for out, _ in outs]
+    assert sum(r["compiles"] for r in runs) == compiled[1]["planar_compiles"]
+    assert all(r["results"] == {ENVS[0]: compiled[1]["results"][ENVS[0]]} for r in runs)
 
 
 def test_a_damaged_cache_is_rebuilt_not_trusted(compiled, tmp_path):

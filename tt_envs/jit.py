@@ -11,6 +11,11 @@ Where the files go (:func:`cache_root`): numba's ``NUMBA_CACHE_DIR`` when set; o
 sources (``__pycache__``, numba's default) when the package folder is writable; otherwise a user cache
 folder (``$XDG_CACHE_HOME/tt-envs``, ``~/.cache/tt-envs``), as for a wheel in a read-only
 site-packages. The compiled steps (``envs/compiled.py``) are generated modules written there too.
+
+Processes that start together on a cold cache (pool workers, ``SubprocVecEnv``'s, pytest-xdist's) compile
+each function once between them, not once each: a process that misses the cache takes the function's
+lock file (``flock``, beside its index) before compiling, and one that finds it taken waits for it, then
+loads what the other wrote (:data:`COMPILE_WAIT_S` at most, then it compiles itself).
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import hashlib
 import os
 import sys
 import tempfile
+import time
 import warnings
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -32,6 +38,15 @@ from numba.core.dispatcher import Dispatcher
 __all__ = ["as_python", "cache_root", "file_digest", "interpreted", "njit", "source_digest"]
 
 _PACKAGE = Path(__file__).resolve().parent
+
+#: Longest a process waits for another that is compiling the same function (s): a compile takes up to
+#: about 20 s here; one that takes longer, or died holding the lock, is not waited for.
+COMPILE_WAIT_S = 180.0
+
+try:
+    import fcntl
+except ImportError:  # Windows: no flock; every process compiles what it misses, as numba does
+    fcntl = None
 
 
 def file_digest(paths: Iterable[Path]) -> str:
@@ -85,23 +100,74 @@ def cache_root() -> Path:
     return in_tree if _writable(in_tree) else _user_cache_folder()
 
 
+def _lock(path: str, wait_s: float) -> int | None:
+    """An exclusive ``flock`` on ``path`` (its descriptor), waiting at most ``wait_s``; None if not had."""
+    if fcntl is None:
+        return None
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError:
+        return None  # a read-only cache folder: nothing will be written there to wait for
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return fd
+        except BlockingIOError:
+            if time.monotonic() >= deadline:
+                os.close(fd)
+                return None
+            time.sleep(0.05)
+        except OSError:
+            os.close(fd)
+            return None
+
+
 class CheckedCache(FunctionCache):
-    """numba's function cache, keyed also on :func:`source_digest`, and rebuilding unreadable files."""
+    """numba's function cache, keyed also on :func:`source_digest`, rebuilding unreadable files, and one
+    compile at a time per function across processes (the module's docstring)."""
+
+    _lock_fd: int | None = None
 
     def _index_key(self, sig: Any, codegen: Any) -> tuple:
         return (*super()._index_key(sig, codegen), source_digest())
 
-    def load_overload(self, sig: Any, target_context: Any) -> Any:
+    def _load_checked(self, sig: Any, target_context: Any) -> Any:
         try:
             return super().load_overload(sig, target_context)
         except Exception as exc:  # a truncated, foreign or corrupt file: never trusted, rebuilt
             warnings.warn(f"tt-envs: unreadable numba cache for {self._name} in {self.cache_path} "
-                          f"({type(exc).__name__}: {exc}); compiling it again", RuntimeWarning, stacklevel=2)
+                          f"({type(exc).__name__}: {exc}); compiling it again", RuntimeWarning, stacklevel=3)
             try:
                 self.flush()  # an empty index: the rebuilt code is written under fresh names
             except OSError:
                 self.disable()
             return None
+
+    def load_overload(self, sig: Any, target_context: Any) -> Any:
+        cres = self._load_checked(sig, target_context)
+        if cres is not None or self._lock_fd is not None:
+            return cres
+        # A miss: take the function's lock before compiling. Whoever held it was compiling this function;
+        # once it is ours, what that process saved is in the cache.
+        self._lock_fd = _lock(self._cache_file._index_path + ".lock", COMPILE_WAIT_S)
+        if self._lock_fd is None:
+            return None
+        cres = self._load_checked(sig, target_context)
+        if cres is not None:
+            self._unlock()
+        return cres  # None: we compile, holding the lock until save_overload (or this process's end)
+
+    def save_overload(self, sig: Any, data: Any) -> None:
+        try:
+            super().save_overload(sig, data)
+        finally:
+            self._unlock()
+
+    def _unlock(self) -> None:
+        fd, self._lock_fd = self._lock_fd, None
+        if fd is not None:
+            os.close(fd)  # closing the descriptor releases the flock
 
 
 def njit(fn: Callable | None = None, **options: Any) -> Any:
