@@ -52,12 +52,16 @@ PROBE = textwrap.dedent("""
 ENVS = ["TargetTrack-Planar-v0", "TargetTrack-PUMA-v0", "TargetTrack-Stewart-v0"]
 
 
-def _probe(package: Path, envs: list[str]) -> dict:
-    """The probe in a fresh process importing the tt_envs under ``package``, numba's cache in that package's
+def _probe_env(package: Path) -> dict[str, str]:
+    """A fresh process's environment importing the tt_envs under ``package``, numba's cache in that package's
     folders (``NUMBA_CACHE_DIR`` unset: numba's default, ``__pycache__`` beside each source)."""
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"} | {"PYTHONPATH": str(package)}
-    proc = subprocess.run([sys.executable, "-c", PROBE, *envs], capture_output=True, text=True, env=env,
-                          cwd=package, timeout=600)
+    return {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"} | {"PYTHONPATH": str(package)}
+
+
+def _probe(package: Path, envs: list[str]) -> dict:
+    """The probe in a fresh process (:func:`_probe_env`)."""
+    proc = subprocess.run([sys.executable, "-c", PROBE, *envs], capture_output=True, text=True,
+                          env=_probe_env(package), cwd=package, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return {**json.loads(proc.stdout.strip().splitlines()[-1]), "stderr": proc.stderr}
 
@@ -67,6 +71,12 @@ def _copy(src: Path, dst: Path) -> Path:
     index checks, so the copy's cache stays valid: its files are keyed on names relative to the sources)."""
     shutil.copytree(src, dst)
     return dst
+
+
+def _fresh(folder: Path) -> Path:
+    """A copy of the package with no compiled cache."""
+    shutil.copytree(ROOT / "tt_envs", folder / "tt_envs", ignore=shutil.ignore_patterns("__pycache__"))
+    return folder
 
 
 @pytest.fixture(scope="module")
@@ -80,12 +90,6 @@ def compiled(tmp_path_factory) -> tuple[Path, dict]:
     first = _probe(package, ENVS)  # the planar step from the cache, the other two compiled
     assert 0 < first["compiles"] and first["results"][ENVS[0]] == planar["results"][ENVS[0]]
     return package, first | {"planar_compiles": planar["compiles"]}
-
-
-def _fresh(folder: Path) -> Path:
-    """A copy of the package with no compiled cache."""
-    shutil.copytree(ROOT / "tt_envs", folder / "tt_envs", ignore=shutil.ignore_patterns("__pycache__"))
-    return folder
 
 
 def test_second_process_compiles_nothing_and_matches_the_first(compiled):
@@ -102,9 +106,8 @@ def test_processes_starting_together_compile_each_function_once(compiled, tmp_pa
     other waits for its lock and loads it (tt_envs.jit.CheckedCache); between them they compile what one
     cold process does, and both get the cached process's results."""
     package = _fresh(tmp_path / "pkg")
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"} | {"PYTHONPATH": str(package)}
     procs = [subprocess.Popen([sys.executable, "-c", PROBE, ENVS[0]], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True, env=env, cwd=package) for _ in range(2)]
+                              text=True, env=_probe_env(package), cwd=package) for _ in range(2)]
     outs = [p.communicate(timeout=600) for p in procs]
     assert all(p.returncode == 0 for p in procs), [err[-2000:] for _, err in outs]
     runs = [json.loads(out.strip().splitlines()[-1]) for out, _ in outs]

@@ -184,7 +184,6 @@ def learn_sysid(ctx: CellContext, ls: LearnSettings, seed: int, runner: Runner, 
     rep_seeds = [s for s in stream(ctx.settings.seed + LABEL_REPLICA_STREAM + 1000 * seed, m * k + len(bad))
                  if s not in bad][:m * k]
     lo_b, hi_b = ctx.bias
-    box_lo, box_hi = (-ctx.decades,) * len(ctx.names), (ctx.decades,) * len(ctx.names)
     labels, label_info = [], []
     episodes = len(probes)
     for j, sc in enumerate(scen):
@@ -192,7 +191,7 @@ def learn_sysid(ctx: CellContext, ls: LearnSettings, seed: int, runner: Runner, 
 
         def task(x: np.ndarray, s: int, r: Any) -> SwitchTask:
             return SwitchTask(ctx.cell.env_id, ctx.key, tuple(ctx.x_best),
-                              GainMap("fixed", tuple(map(float, x)), box_lo, box_hi), s, r)
+                              GainMap.constant(x, ctx.decades), s, r)
 
         st = tune_single(replica_objective(runner, reps, task, fn=run_switch), np.array(ctx.x_best), ctx.decades,
                          ls.label_trials, ctx.settings.oracle_sigma, ctx.settings.seed + 7 * seed + 1000 * j + 333,
@@ -315,8 +314,7 @@ def learn_cell(doc: dict[str, Any], ls: LearnSettings, runner: Runner, out: Path
         # The best constant in the learners' env (agent step T_id): an episode that ends early is caught at
         # the end of its agent step, so with one decision per episode (the cell's own scoring) a failure is
         # charged less; the safety count and the all-20 means compare like with like on these.
-        fixed = GainMap("fixed", tuple(ctx.x_best.tolist()), (-ctx.decades,) * len(ctx.names),
-                        (ctx.decades,) * len(ctx.names))
+        fixed = GainMap.constant(ctx.x_best, ctx.decades)
         res = runner.run(ctx.heldout_tasks(fixed), fn=run_switch)
         rec["best_constant_switch_env"] = {"heldout_costs": [r.cost for r in res],
                                            "heldout_ended_early": [r.penalised for r in res]}

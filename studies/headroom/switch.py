@@ -93,6 +93,12 @@ class GainMap:
 
         return cls(**{k: tup(v) for k, v in d.items()})
 
+    @classmethod
+    def constant(cls, x: Sequence[float], decades: float) -> GainMap:
+        """The gains ``x`` whatever ``phi``, in the cell's box of ``+-decades`` (a label's trial, a constant)."""
+        n = len(x)
+        return cls("fixed", tuple(float(v) for v in x), (-float(decades),) * n, (float(decades),) * n)
+
     def __call__(self, phi: np.ndarray) -> np.ndarray:
         n = len(self.b)
         if self.kind == "fixed":

@@ -179,8 +179,6 @@ class TeacherEnv(gym.Env):
         n, d = len(teacher.x_best), len(teacher.contexts[0])
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (d,), dtype=np.float32)
-        box = (teacher.decades,) * n
-        self._box = (tuple(-v for v in box), box)
         self._next = 0
         self._current: int | None = None
 
@@ -203,7 +201,7 @@ class TeacherEnv(gym.Env):
             raise RuntimeError(f"TeacherEnv: all {len(self.teacher.seeds)} training scenarios are used")
         t, j = self.teacher, self._current
         x = teacher_gains(t.x_best, t.span, t.decades, action)
-        return SwitchTask(t.env_id, t.env_kwargs_json, t.x_best, GainMap("fixed", tuple(x.tolist()), *self._box),
+        return SwitchTask(t.env_id, t.env_kwargs_json, t.x_best, GainMap.constant(x, t.decades),
                           int(t.seeds[j]), t.scenarios[j])
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -423,9 +421,8 @@ def _learn(ctx: CellContext, ls: LearnSettings, seed: int, runner: Runner, bar: 
         venv.close()
     if list(map(int, (e["seed"] for e in rec.episodes))) != [int(s) for s in t_seeds]:
         raise RuntimeError("the teacher's episodes are not its scenarios in order")
-    box = ((-ctx.decades,) * len(ctx.names), (ctx.decades,) * len(ctx.names))
-    h_tasks = [dataclasses.replace(t, gmap=GainMap("fixed", tuple(x.tolist()), *box))
-               for t, x in zip(ctx.heldout_tasks(GainMap("fixed", tuple(ctx.x_best.tolist()), *box)), h_x,
+    h_tasks = [dataclasses.replace(t, gmap=GainMap.constant(x, ctx.decades))
+               for t, x in zip(ctx.heldout_tasks(GainMap.constant(ctx.x_best, ctx.decades)), h_x,
                                strict=True)]
     h_res = runner.run(h_tasks, fn=run_switch)
 
@@ -453,7 +450,7 @@ def _learn(ctx: CellContext, ls: LearnSettings, seed: int, runner: Runner, bar: 
             "heldout_costs": [r.cost for r in h_res], "heldout_ended_early": [r.penalised for r in h_res],
             "heldout_x": h_x.tolist(),
             "context": {"names": names, "mean": c_mean.tolist(), "std": c_std.tolist()},
-            "scale": _scale(ctx), "cap": COST_CAP * _scale(ctx), "span": ls.teacher_span, "n_envs": n_envs,
+            "scale": specs[0].scale, "cap": specs[0].cap, "span": ls.teacher_span, "n_envs": n_envs,
             "n_steps": ls.teacher_rollout // n_envs, "batch_size": batch, "ppo_seed": ppo_seed,
             "ppo": PPO_SETTINGS, "wall_time_s": t_teacher},
         "teacher_seeds": [int(s) for s in t_seeds], "student_seeds": [int(s) for s in s_seeds],
