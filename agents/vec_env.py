@@ -61,7 +61,7 @@ class BatchedVecEnv(VecEnv):
         actions, self._actions = self._actions, None
         k0 = v._k.copy()
         v._advance(actions, v._all)
-        terminated, truncated = v._flags()
+        terminated, truncated = v._ended_flags(v._all)
         rewards = v._reward.astype(np.float32)
         dones = terminated | truncated
         infos = [v._env_info(i, int(k0[i])) for i in range(self.num_envs)]

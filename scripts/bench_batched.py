@@ -1,7 +1,7 @@
 """The batched vector env's thread speed-up beside MuJoCo's own threaded ``mujoco.rollout`` on the same model.
 
     python scripts/bench_batched.py                  # batch of 8, 1 vs 2 threads, every env
-    python scripts/bench_batched.py --envs TargetTrack-Planar-v0 --rounds 7 --out bench/batched.json
+    python scripts/bench_batched.py --envs TargetTrack-Planar-v0 --rounds 200 --out bench/batched.json
 
 For each env: ``rollout`` steps 8 copies of the env's compiled model for the same number of physics
 steps with 1 and with 2 threads (zero control: physics only); the vector env
@@ -9,7 +9,10 @@ steps with 1 and with 2 threads (zero control: physics only); the vector env
 the same with ``num_threads`` 1 and 2. The figure of merit is the ratio of the two speed-ups
 (ours / rollout's): 1.0 means our Python side and thread hand-off cost nothing that MuJoCo's C loop
 does not also pay. Rounds alternate the four timings, so the machine's load moves them alike; the
-median of the rounds is reported. Run it on an otherwise idle machine: a speed-up needs free cores.
+median of the rounds is reported. Each timing is short (25 agent steps, 10-60 ms) and there are many
+rounds: on a shared VM the speed of a core drifts by 30 % over seconds, and long timings in few rounds
+let one drift land on one configuration. Run it on an otherwise idle machine: a speed-up needs free
+cores.
 """
 
 from __future__ import annotations
@@ -84,8 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--envs", nargs="*", default=list(ENVS), help="env ids (default: all)")
     p.add_argument("--n-envs", type=int, default=8, help="batch size (default 8)")
-    p.add_argument("--agent-steps", type=int, default=250, help="agent steps per timing (default 250)")
-    p.add_argument("--rounds", type=int, default=5, help="alternating rounds; the median is reported")
+    p.add_argument("--agent-steps", type=int, default=25, help="agent steps per timing (default 25)")
+    p.add_argument("--rounds", type=int, default=60, help="alternating rounds; the median is reported (default 60)")
     p.add_argument("--out", type=Path, default=None, help="also write the figures to this JSON file")
     args = p.parse_args(argv)
     if max_threads() < 2:

@@ -5,17 +5,21 @@ the runs (short episodes)."""
 
 from __future__ import annotations
 
+import math
 import os
 import threading
+import time
 
 import gymnasium as gym
+import numba
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import tt_envs
+from tt_envs.envs import sync
 from tt_envs.registry import ROBOTS
-from tt_envs.vector import StepTeam, TargetTrackVectorEnv, max_threads
+from tt_envs.vector import SPIN_US, StepTeam, TargetTrackVectorEnv, max_threads
 
 gym.register_envs(tt_envs)
 
@@ -151,34 +155,93 @@ def test_threaded_vector_env_works_in_a_forked_child():
     vec.close()
 
 
-def test_step_team_runs_every_thread_and_reports_errors():
-    seen: list[str] = []
-    lock = threading.Lock()
+@numba.njit(nogil=True)
+def _who_team(who, plan, ctl, helper, seen, spin_ns, fns):
+    """A team function of the sync protocol (as envs/step.py's batch_step): item ``b`` records which
+    thread took it (-1: the caller) after ``plan[2]`` iterations of work, so that every thread gets some;
+    a helper that takes item ``plan[0]`` raises, and so does the caller that takes item ``plan[1]``."""
+    n = who.shape[0]
+    if helper < 0:
+        sync.publish(ctl)
+    while True:
+        if helper >= 0:
+            gen = sync.wait_for_work(ctl, helper, seen, spin_ns, fns)
+            if gen == sync.STOPPED:
+                return -1
+            if gen == sync.ASLEEP:
+                return seen
+            seen = gen
+        sync.enter(ctl)
+        while True:
+            b = sync.claim(ctl, n, helper)
+            if b < 0:
+                break
+            if helper >= 0 and b == plan[0]:
+                raise ZeroDivisionError("in a helper")
+            if helper < 0 and b == plan[1]:
+                raise ValueError("in the caller")
+            s = 0.0
+            for i in range(plan[2]):
+                s += math.sin(i * 1e-3)
+            who[b] = helper if s != 12345.0 else -9
+        sync.leave(ctl)
+        if helper < 0:
+            sync.wait_idle(ctl, fns)
+            return 0
 
-    def record():
-        with lock:
-            seen.append(threading.current_thread().name)
 
+@pytest.mark.parametrize("spin_us", [0.0, 1000.0])
+def test_step_team_runs_every_thread_and_reports_errors(spin_us):
+    who = np.full(64, -5, dtype=np.int64)
+    plan = np.array([-1, -1, 20000])
     before = set(threading.enumerate())
-    team = StepTeam(2)
-    team.run(record)
+    team = StepTeam(_who_team, (who, plan), helpers=2, spin_us=spin_us)
+    helped = set()
+    for _ in range(500):  # a helper that wakes late (a loaded machine) misses a call: each takes part in some
+        who[:] = -5
+        team.run()
+        assert (who >= -1).all() and (who <= 1).all()  # every item taken exactly once, by a team thread
+        helped |= set(who.tolist())
+        if helped == {-1, 0, 1}:
+            break
     helpers = set(threading.enumerate()) - before
-    assert len(helpers) == 2
-    assert len(seen) == 3 and seen.count(threading.current_thread().name) == 1
-
-    def fail():
-        if threading.current_thread() is not threading.main_thread():
-            raise ZeroDivisionError("in a helper")
-
-    with pytest.raises(ZeroDivisionError, match="in a helper"):
-        team.run(fail)
-    seen.clear()
-    team.run(record)  # still usable after a helper's error
-    assert len(seen) == 3
+    assert len(helpers) == 2 and helped == {-1, 0, 1}
+    plan[0] = 40
+    raised = 0
+    for _ in range(500):  # item 40 raises when a helper takes it; the caller's run re-raises
+        try:
+            team.run()
+        except ZeroDivisionError as exc:
+            assert "in a helper" in str(exc)
+            raised += 1
+            break
+    assert raised > 0
+    plan[0] = -1
+    who[:] = -5
+    team.run()  # still usable after a helper's error
+    assert (who >= -1).all()
     team.close()
     for t in helpers:
         t.join(timeout=5)
     assert not any(t.is_alive() for t in helpers)
+
+
+def test_step_team_caller_error_waits_for_the_helpers():
+    # The caller's own raise: no helper is still inside the work when run() re-raises.
+    who = np.full(16, -5, dtype=np.int64)
+    plan = np.array([-1, 2, 200000])  # the caller raises on item 2 (it takes items from the front)
+    team = StepTeam(_who_team, (who, plan), helpers=1, spin_us=1000.0)
+    with pytest.raises(ValueError, match="in the caller"):
+        team.run()
+    done = who.copy()
+    time.sleep(0.05)
+    np.testing.assert_array_equal(who, done)  # nothing moved after the raise
+    assert team._ctl[sync.BUSY] == 0
+    plan[1] = -1
+    who[:] = -5
+    team.run()  # still usable
+    assert (who >= -1).all()
+    team.close()
 
 
 def test_seeds_options_and_reset_mask():
@@ -231,6 +294,11 @@ def test_gymnasium_vector_wrappers():
 def test_every_id_has_the_vector_entry_point(robot):
     vec = gym.make_vec(robot.env_id, num_envs=2, vectorization_mode="vector_entry_point")
     assert type(vec).__name__ == robot.vector_entry_point.split(":")[1] and vec.num_envs == 2
+    assert vec.spin_us == SPIN_US
+    vec.close()
+    # A custom vector env takes its own keywords among the env's (Gymnasium refuses vector_kwargs there).
+    vec = gym.make_vec(robot.env_id, num_envs=2, vectorization_mode="vector_entry_point", spin_us=0, num_threads=1)
+    assert vec.spin_us == 0.0 and vec.num_threads == 1
     assert vec.single_action_space == robot.env_class()().action_space
     vec.close()
 
@@ -245,6 +313,10 @@ def test_clear_errors():
         TargetTrackVectorEnv(2, robot=robot.name, inner_loop="python")
     with pytest.raises(ValueError, match=r"autoreset_mode='later' is not allowed"):
         TargetTrackVectorEnv(2, robot=robot.name, autoreset_mode="later")
+    for bad in (-1.0, float("nan"), float("inf"), True, "fast", None):
+        with pytest.raises(ValueError, match=r"spin_us=.* is not allowed; use a finite number of microseconds >= 0"):
+            TargetTrackVectorEnv(2, robot=robot.name, spin_us=bad)
+    assert TargetTrackVectorEnv(2, robot=robot.name, spin_us=np.int64(0)).spin_us == 0.0
     with pytest.raises(TypeError, match="unknown keyword"):
         TargetTrackVectorEnv(2, robot=robot.name, stifness=1.0)
     vec = TargetTrackVectorEnv(2, robot=robot.name, **SHORT)

@@ -7,8 +7,10 @@ per-env buffers are rows of one :class:`~tt_envs.envs.records.Batch` (env ``b`` 
 the batched observations, rewards and flags are those arrays themselves. ``step`` runs one compiled loop
 over the N envs' :class:`StepRecord` structs that calls the same compiled ``agent_step`` a single env
 calls, on ``num_threads`` threads with the GIL released: the calling thread and ``num_threads - 1``
-helper threads (:class:`StepTeam`) each run the loop, taking the next env from a shared atomic
-counter until none is left.
+helper threads (:class:`StepTeam`) each run the loop, claiming envs one by one from a shared atomic
+counter until none is left (the protocol: ``envs/sync.py``). A helper that has finished polls for the
+next step for ``spin_us`` before it blocks. Rewards, flags and the batched ``info`` come from one more
+compiled pass over the batch's step-output rows (:func:`_gather_step`).
 MuJoCo is thread-safe across separate ``mjData`` (each env has its own model and data too). Each env
 of a batch therefore computes exactly what it computes alone: same seed, scenario and actions give
 the same bits (``tests/test_vector.py``).
@@ -39,13 +41,16 @@ holds the other) and does not move a task that ran less than 0.5 ms ago to the c
 frees, so the halves of a short call (8 PUMA envs: 2 x 300 us) ran one after the other on one core
 (traced: zero overlap, a 2-thread call 1.3x slower than 1 thread). Its OpenMP layer lets the caller
 take part, but is not fork-safe (GNU OpenMP) and needs ``OMP_WAIT_POLICY`` set before it loads (its
-spinning workers starved the loaded machine). Here the caller takes part and the helpers block on
-locks; claiming envs one by one lets a thread that got its core late do less, so a loaded machine
-costs the second thread nothing instead of slowing the call down.
+spinning workers starved the loaded machine). Here the caller takes part; claiming envs one by one
+lets a thread that got its core late do less, so a loaded machine costs the second thread nothing
+instead of slowing the call down. Helpers that blocked on a lock between steps (a futex wake, then the
+GIL) started 10-45 us late on every step, a large share of a 300-600 us call: hence the short poll,
+which yields the core between polls and ends in the same lock, so an idle vector env costs no CPU.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 import weakref
@@ -58,12 +63,21 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba.typed import List as TypedList
 
+from tt_envs.envs import sync
 from tt_envs.envs.base import OUT_INFO, TargetTrackEnv
-from tt_envs.envs.records import Batch, batch_slot
+from tt_envs.envs.records import OUT_FLAGS, Batch, batch_slot, out_float_slices, out_float_width
+from tt_envs.jit import njit
 from tt_envs.registry import robot as find_robot
 from tt_envs.validation import is_integer
 
-__all__ = ["PlanarVectorEnv", "PumaVectorEnv", "StewartVectorEnv", "TargetTrackVectorEnv", "max_threads"]
+__all__ = ["SPIN_US", "PlanarVectorEnv", "PumaVectorEnv", "StepTeam", "StewartVectorEnv", "TargetTrackVectorEnv",
+           "max_threads"]
+
+#: Default ``spin_us``: a helper polls this long for the next step before it blocks. It covers the
+#: caller's work between two steps in a training loop (a policy's forward pass on a batch: a few hundred
+#: microseconds), and bounds what an idle team burns.
+SPIN_US = 1000.0
+
 
 def max_threads() -> int:
     """The most threads a batched step can use: numba's thread count (``NUMBA_NUM_THREADS``, the
@@ -71,97 +85,134 @@ def max_threads() -> int:
     return int(numba.config.NUMBA_NUM_THREADS)
 
 
-class _Job:
-    """What a :class:`StepTeam`'s helpers share: the call to run, its errors, the stop flag."""
-
-    def __init__(self) -> None:
-        self.fn: Callable | None = None
-        self.args: tuple[Any, ...] = ()
-        self.errors: list[BaseException] = []
-        self.stop = False
-
-
-def _serve(job: _Job, go: threading.Lock, done: threading.Lock) -> None:
-    """A helper thread: wait for ``go``, run the job, release ``done``; until ``job.stop``."""
+def _serve(fn: Callable, args: tuple[Any, ...], ctl: np.ndarray, helper: int, go: threading.Lock, spin_ns: int,
+           fns: np.ndarray, errors: list[BaseException]) -> None:
+    """Helper thread ``helper``: block on ``go`` until woken, then run the compiled team function (which
+    polls for calls and steps envs) until it falls asleep again; until the team stops."""
+    seen = -1
     while True:
         go.acquire()
-        if job.stop:
-            done.release()
+        while True:
+            try:
+                seen = fn(*args, ctl, helper, seen, spin_ns, fns)
+            except BaseException as exc:  # re-raised by StepTeam.run on the calling thread
+                errors.append(exc)
+                seen = sync.helper_failed(ctl)
+                continue  # awake (its SLEEP slot is clear): poll on
+            break
+        if seen < 0:
             return
-        try:
-            assert job.fn is not None
-            job.fn(*job.args)
-        except BaseException as exc:  # re-raised by StepTeam.run: the caller must not wait forever
-            job.errors.append(exc)
-        done.release()
 
 
-def _stop(job: _Job, gos: list[threading.Lock], dones: list[threading.Lock], pid: int) -> None:
+def _stop(ctl: np.ndarray, gos: list[threading.Lock], pid: int) -> None:
     if os.getpid() != pid:
         return  # a forked child (its finalizer runs at exit): the helpers were the parent's
-    job.stop = True
-    for go in gos:
-        go.release()
-    for done in dones:
-        done.acquire()
+    asleep = np.zeros(len(gos), dtype=np.bool_)
+    sync.stop(ctl, asleep)
+    for h in np.flatnonzero(asleep):
+        gos[h].release()
 
 
 class StepTeam:
-    """Runs ``fn(*args)`` (a ``nogil`` compiled function that shares out its own work, as
-    ``batch_step``) on the calling thread and ``helpers`` daemon threads at once, and returns when
-    all are done.
+    """Runs a compiled team function ``fn(*args, ctl, helper, seen, spin_ns, fns)`` (the protocol of
+    ``envs/sync.py``; ``batch_step`` of ``envs/step.py``) on the calling thread and ``helpers`` daemon
+    threads at once, and returns when the work it shares out is done.
 
-    Each helper blocks on its own lock between calls, so an idle team costs no CPU and a wake-up is
-    one futex call. The helpers start on first use, and again in a forked child (threads do not
-    survive a fork); they end with :meth:`close` or when the team is garbage-collected (they hold
-    no reference to it)."""
+    A helper that finishes polls for the next call for ``spin_us`` microseconds (yielding its core to
+    any other runnable thread between polls), then blocks on its own lock, so an idle team costs no
+    CPU. The helpers start on first use, and again in a forked child (threads do not survive a fork);
+    they end with :meth:`close`, at exit, or when the team is garbage-collected (they hold no
+    reference to it). ``args`` are the same arrays on every call: write a call's inputs into them."""
 
-    def __init__(self, helpers: int):
-        self.helpers = helpers
+    def __init__(self, fn: Callable, args: tuple[Any, ...], helpers: int, spin_us: float = 0.0):
+        self.fn, self.args, self.helpers = fn, tuple(args), int(helpers)
+        self.spin_ns = int(round(spin_us * 1000))
+        self._fns = sync.os_functions()
+        if self._fns[1] == 0:
+            self.spin_ns = 0  # no clock to bound the polling with: helpers sleep at once
         self._pid = -1
-        self._job = _Job()
+        self._ctl = sync.control_array(self.helpers)
         self._go: list[threading.Lock] = []
-        self._done: list[threading.Lock] = []
+        self._threads: list[threading.Thread] = []
+        self._errors: list[BaseException] = []
         self._finalizer: weakref.finalize | None = None
 
     def _start(self) -> None:
         if self._finalizer is not None:
             self._finalizer.detach()  # the parent's helpers, in a forked child
         self._pid = os.getpid()
-        self._job = _Job()
+        self._ctl = ctl = sync.control_array(self.helpers)  # every helper asleep, its lock held
+        self._errors = []
         self._go = [threading.Lock() for _ in range(self.helpers)]
-        self._done = [threading.Lock() for _ in range(self.helpers)]
-        for go, done in zip(self._go, self._done, strict=True):
+        self._threads = []
+        for h, go in enumerate(self._go):
             go.acquire()
-            done.acquire()
-            threading.Thread(target=_serve, args=(self._job, go, done), daemon=True, name="tt-envs-step").start()
-        self._finalizer = weakref.finalize(self, _stop, self._job, self._go, self._done, self._pid)
+            t = threading.Thread(target=_serve, args=(self.fn, self.args, ctl, h, go, self.spin_ns, self._fns,
+                                                     self._errors), daemon=True, name=f"tt-envs-step-{h}")
+            t.start()
+            self._threads.append(t)
+        self._finalizer = weakref.finalize(self, _stop, ctl, self._go, self._pid)
 
-    def run(self, fn: Callable, *args: Any) -> None:
-        """``fn(*args)`` on this thread and every helper at once; re-raises a helper's exception."""
+    def run(self) -> None:
+        """One call: ``fn`` on this thread and every helper; re-raises a helper's exception."""
         if self._pid != os.getpid():
             self._start()
-        job = self._job
-        job.fn, job.args = fn, args
-        for go in self._go:
-            go.release()
+        ctl = self._ctl
+        for h, go in enumerate(self._go):
+            slot = sync.sleep_slot(h)
+            if ctl[slot]:  # only this thread clears a slot, only its helper sets it: one release per sleep
+                ctl[slot] = 0
+                go.release()
         try:
-            fn(*args)
-        finally:
-            for done in self._done:
-                done.acquire()
-            job.fn, job.args = None, ()
-        if job.errors:
-            error = job.errors[0]
-            job.errors.clear()
+            self.fn(*self.args, ctl, -1, 0, 0, self._fns)
+        except BaseException:
+            sync.abort(ctl, self._fns)  # no env steps once this raises
+            raise
+        if self._errors:
+            error = self._errors[0]
+            self._errors.clear()
             raise error
 
     def close(self) -> None:
         """End the helper threads (a later :meth:`run` starts new ones)."""
         if self._finalizer is not None and self._pid == os.getpid():
             self._finalizer()
+            for t in self._threads:
+                t.join(timeout=10)
         self._finalizer = None
+        self._threads = []
         self._pid = -1
+
+
+@njit(cache=True)
+def _gather_step(out_float, out_flags, gains, k, n_physics, stepped, shown, rewards, terminated, truncated, floats,
+                 flags, counts) -> None:
+    """One pass over a batch's step outputs (rows: envs; ``out.float``, ``out.flags``, ``law.gains``,
+    ``out.k``): ``rewards``, ``terminated``, ``truncated`` of the envs in ``stepped`` (0 / False
+    elsewhere), and into ``floats`` (the float fields, then the gains) and ``flags`` (the flag fields),
+    a column per env, those of the envs in ``shown`` (0 / False elsewhere). ``counts``: how many envs
+    in ``stepped`` ended (the flags of ``TargetTrackEnv._end_step``), how many are in ``shown``."""
+    n_float, n_gain, n_flag = out_float.shape[1], gains.shape[1], out_flags.shape[1]
+    ended = n_shown = 0
+    for b in range(stepped.size):
+        term = stepped[b] and (out_flags[b, _DIVERGED] or out_flags[b, _FORCE_EXCEEDED])
+        trunc = stepped[b] and not term and k[b, 0] >= n_physics
+        terminated[b], truncated[b] = term, trunc
+        rewards[b] = out_float[b, _REWARD] if stepped[b] else 0.0
+        ended += term or trunc
+        on = shown[b]
+        n_shown += on
+        for j in range(n_float):
+            floats[j, b] = out_float[b, j] if on else 0.0
+        for j in range(n_gain):
+            floats[n_float + j, b] = gains[b, j] if on else 0.0
+        for j in range(n_flag):
+            flags[j, b] = out_flags[b, j] and on
+    counts[0], counts[1] = ended, n_shown
+
+
+_REWARD = out_float_slices(1)["reward"][0]
+_DIVERGED, _FORCE_EXCEEDED = OUT_FLAGS.index("diverged"), OUT_FLAGS.index("force_exceeded")
 
 
 def _check_count(name: str, value: Any, hi: int | None = None) -> int:
@@ -180,6 +231,9 @@ class TargetTrackVectorEnv(VectorEnv):
         num_threads: threads of the compiled step, 1 to ``max_threads()``; default ``min(max_threads(),
             num_envs)`` (more threads than envs cannot help).
         autoreset_mode: ``AutoresetMode`` or its value; default ``NEXT_STEP``.
+        spin_us: how long (microseconds) a helper thread that has finished its envs keeps polling for
+            the next step before it blocks (>= 0; default ``SPIN_US``). Polling saves the wake-up on every
+            step; 0 blocks at once, which costs the least CPU when other processes want the cores.
         **env_kwargs: the robot env's keywords, the same for every env.
     """
 
@@ -187,8 +241,8 @@ class TargetTrackVectorEnv(VectorEnv):
     robot: str = ""
 
     def __init__(self, num_envs: int = 1, *, num_threads: int | None = None,
-                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, robot: str | None = None,
-                 **env_kwargs: Any):
+                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, spin_us: float = SPIN_US,
+                 robot: str | None = None, **env_kwargs: Any):
         name = robot or self.robot
         if not name:
             raise TypeError("TargetTrackVectorEnv needs robot= (a name in tt_envs.registry.ROBOTS), or use a "
@@ -202,6 +256,10 @@ class TargetTrackVectorEnv(VectorEnv):
         except ValueError:
             raise ValueError(f"autoreset_mode={autoreset_mode!r} is not allowed; choose one of "
                              f"{[m.value for m in AutoresetMode]} (or an AutoresetMode)") from None
+        if (isinstance(spin_us, bool) or not isinstance(spin_us, (int, float, np.integer, np.floating))
+                or not math.isfinite(spin_us) or spin_us < 0):
+            raise ValueError(f"spin_us={spin_us!r} is not allowed; use a finite number of microseconds >= 0")
+        self.spin_us = float(spin_us)
         if env_kwargs.get("inner_loop", "compiled") != "compiled":
             raise ValueError(f"inner_loop={env_kwargs['inner_loop']!r}: a vector env batches the compiled step "
                              "only; use inner_loop='compiled' (the default), or gymnasium.vector.SyncVectorEnv for "
@@ -226,26 +284,41 @@ class TargetTrackVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.n_physics = first.n_physics
+        self._n_task = first.n_task
         self.frame_skip = first.frame_skip
 
         # The batch's own arrays (row b is env b's buffer): no stacking per step.
         a = self.batch.arrays
         self._obs = a["out.obs"]
-        self._reward = a["out.reward"][:, 0]
+        slices, flag_row = out_float_slices(self._n_task), {name: i for i, name in enumerate(OUT_FLAGS)}
+        self._reward = a["out.float"][:, slices["reward"][0]]
         self._k = a["out.k"][:, 0]
-        self._diverged = a["out.diverged"][:, 0]
-        self._force_exceeded = a["out.force_exceeded"][:, 0]
-        self._ended = a["out.ended"][:, 0]
+        self._diverged = a["out.flags"][:, flag_row["diverged"]]
+        self._force_exceeded = a["out.flags"][:, flag_row["force_exceeded"]]
+        self._ended = a["out.flags"][:, flag_row["ended"]]
+        # Where _gather's blocks hold each info entry: the float fields' rows, then the gains'.
+        n_float = out_float_width(self._n_task)
+        self._float_info = [("time", *slices["t"], False)] + [
+            (key, *slices[field], vector) for key, field, vector in OUT_INFO if field in slices]
+        self._flag_info = [(key, flag_row[field]) for key, field, _ in OUT_INFO if field in flag_row]
+        self._gain_rows = [(name, n_float + j) for j, name in enumerate(first.law.gain_names)]
+        self._n_float_rows, self._n_flag_rows = n_float + len(self._gain_rows), len(OUT_FLAGS)
+        # The masks' keys, in the rows of _gather's mask block: every entry's, "_gains", each gain's.
+        entries = [key for key, *_ in self._float_info] + [key for key, _ in self._flag_info] + ["selection"]
+        self._mask_keys = [f"_{key}" for key in entries] + ["_gains"] + [f"_{name}" for name, _ in self._gain_rows]
+        self._n_entry_masks = len(entries) + 1
+        self._gather_in = (a["out.float"], a["out.flags"], a["law.gains"], a["out.k"], self.n_physics)
+        self._counts = np.zeros(2, dtype=np.int64)  # _gather_step's envs ended, envs shown
         self._recs: TypedList | None = None
-        self._batch_step: Callable | None = None
-        self._counter = np.zeros(1, dtype=np.int64)  # batch_step's next env to claim
-        # More threads than envs would only wake helpers that find nothing to claim.
-        helpers = min(self.num_threads, self.num_envs) - 1
-        self._team = StepTeam(helpers) if helpers > 0 else None
+        self._team: StepTeam | None = None
+        # The compiled step's inputs: the same arrays on every step (the helpers poll with them).
+        self._action_shape = (self.num_envs, *self.single_action_space.shape)
+        self._actions = np.zeros(self._action_shape, dtype=np.float64)
+        self._active = np.zeros(self.num_envs, dtype=np.bool_)
         self._ok = np.ones(self.num_envs, dtype=np.bool_)
         self._all = np.ones(self.num_envs, dtype=np.bool_)
+        self._none = np.zeros(self.num_envs, dtype=np.bool_)  # never written
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
-        self._action_shape = (self.num_envs, *self.single_action_space.shape)
         self._selection = np.stack([env.delta for env in self.envs])  # constant: info["selection"]
 
     # ------------------------------------------------------------ the engine
@@ -256,10 +329,13 @@ class TargetTrackVectorEnv(VectorEnv):
         for env in self.envs:
             recs.append(env._rec)
         self._recs = recs
-        self._batch_step = self.envs[0]._step_fns.batch_step
+        # More threads than envs would only wake helpers that find nothing to claim.
+        helpers = min(self.num_threads, self.num_envs) - 1
+        self._team = StepTeam(self.envs[0]._step_fns.batch_step, (recs, self._actions, self._active, self._ok),
+                              helpers, self.spin_us)
 
     def _check_actions(self, actions: Any) -> np.ndarray:
-        """``actions`` as a C-contiguous float64 ``(num_envs, k)`` array; refuses other kinds, shapes and
+        """``actions`` copied into the step's float64 ``(num_envs, k)`` input buffer; refuses other kinds, shapes and
         non-finite entries (naming the envs), before any env steps. Values outside [-1, 1] are clipped
         by the compiled step."""
         raw = np.asarray(actions) if not isinstance(actions, (str, bytes)) else None
@@ -270,35 +346,28 @@ class TargetTrackVectorEnv(VectorEnv):
         if raw.shape != self._action_shape:
             raise ValueError(f"actions have shape {raw.shape}; expected {self._action_shape} (num_envs, action size): "
                              f"{self.envs[0]._expected_action()}")
-        a = np.ascontiguousarray(raw, dtype=np.float64)
-        finite = np.isfinite(a).all(axis=1)
-        if not finite.all():
-            bad = np.flatnonzero(~finite).tolist()
+        a = self._actions  # the compiled step's input buffer
+        a[...] = raw
+        if not np.isfinite(a).all():
+            bad = np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist()
             raise ValueError(f"actions of env(s) {bad} contain non-finite values: {a[bad]!r}")
         return a
 
     def _advance(self, actions: np.ndarray, active: np.ndarray) -> None:
         """One agent step of every env with ``active[b]`` (checked actions), in one compiled call."""
-        if self._recs is None:
+        if self._team is None:
             raise RuntimeError("step() needs reset() first")
         over = active & self._ended
         if over.any():
             raise RuntimeError(f"env(s) {np.flatnonzero(over).tolist()} have ended and were not reset: "
                                f"reset them first (autoreset_mode={self.autoreset_mode.value})")
+        if actions is not self._actions:
+            self._actions[...] = actions
+        self._active[...] = active
         self._ok[:] = True
-        self._counter[0] = 0
-        if self._team is None:
-            self._batch_step(self._recs, actions, active, self._ok, self._counter)
-        else:
-            self._team.run(self._batch_step, self._recs, actions, active, self._ok, self._counter)
+        self._team.run()
         if not self._ok.all():  # unreachable after _check_actions; the compiled step's own guard
             raise ValueError(f"env(s) {np.flatnonzero(~self._ok).tolist()} refused non-finite actions")
-
-    def _flags(self) -> tuple[np.ndarray, np.ndarray]:
-        """terminated, truncated of every env after its last step (as ``TargetTrackEnv._end_step``)."""
-        terminated = self._diverged | self._force_exceeded
-        truncated = ~terminated & (self._k >= self.n_physics)
-        return terminated, truncated
 
     def _reset_env(self, i: int, seed: int | None = None, options: dict[str, Any] | None = None
                    ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -316,35 +385,49 @@ class TargetTrackVectorEnv(VectorEnv):
             info["scenario"] = dict(env.scenario)
         return info
 
-    def _batched_info(self, stepped: np.ndarray, k0: np.ndarray) -> dict[str, Any]:
-        """The vector ``info`` of the envs in ``stepped``, built from the batch arrays (one copy per
-        key, not one dict per env); the rare per-env entries through ``_add_info``."""
-        if not stepped.any():
-            return {}  # as Gymnasium: a key is absent when no env has it
-        a = self.batch.arrays
-        infos: dict[str, Any] = {"time": np.array([env.data.time for env in self.envs]),
-                                 "selection": self._selection.copy()}
-        for key, field, vector in OUT_INFO:  # the single env's entries (TargetTrackEnv._info), batched
-            column = a[f"out.{field}"]
-            infos[key] = column.copy() if vector else column[:, 0].copy()
-        if not stepped.all():
-            for value in infos.values():
-                value[~stepped] = 0  # rows of envs that did not step hold no step info (masked out)
-        for key in list(infos):
-            infos[f"_{key}"] = stepped.copy()
+    def _gather(self, stepped: np.ndarray, shown: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                        dict[str, Any], int]:
+        """rewards, terminated, truncated of the envs in ``stepped`` (zero / False elsewhere), the vector
+        ``info`` of the envs in ``shown`` (the single env's step entries, TargetTrackEnv._info, as arrays
+        with their ``_key`` masks; without the rare per-env ones) and how many envs ended, from one
+        compiled pass over the batch's step outputs. The info arrays are views of two fresh blocks."""
+        n = self.num_envs
+        rewards, terminated, truncated = np.empty(n), np.empty(n, np.bool_), np.empty(n, np.bool_)
+        floats, flags = np.empty((self._n_float_rows, n)), np.empty((self._n_flag_rows, n), np.bool_)
+        counts = self._counts
+        _gather_step(*self._gather_in, stepped, shown, rewards, terminated, truncated, floats, flags, counts)
+        ended, n_shown = int(counts[0]), int(counts[1])
+        if n_shown == 0:
+            return rewards, terminated, truncated, {}, ended  # as Gymnasium: a key is absent when no env has it
+        rows = list(floats)
+        infos: dict[str, Any] = {key: floats[lo:hi].T if vector else rows[lo]
+                                 for key, lo, hi, vector in self._float_info}
+        for key, row in self._flag_info:
+            infos[key] = flags[row]
+        selection = self._selection.copy()
+        if n_shown < n:
+            selection[~shown] = 0.0
+        infos["selection"] = selection
+        # One block of masks, a row per key: each mask its own array, as Gymnasium's, for one allocation.
+        keys = self._mask_keys
+        masks = np.empty((len(keys), n), np.bool_)
+        masks[:] = shown
+        mask_rows = list(masks)
+        infos.update(zip(keys[:self._n_entry_masks], mask_rows[:self._n_entry_masks], strict=True))
         # The single env's info["gains"] is a dict by gain name: here a dict of arrays with its masks.
-        vectors = np.stack([env.law.gain_vector for env in self.envs])
-        gains: dict[str, np.ndarray] = {}
-        for j, name in enumerate(self.envs[0].law.gain_names):
-            gains[name] = np.where(stepped, vectors[:, j], 0.0)
-            gains[f"_{name}"] = stepped.copy()
-        infos["gains"], infos["_gains"] = gains, stepped.copy()
+        gains = {name: rows[row] for name, row in self._gain_rows}
+        gains.update(zip(keys[self._n_entry_masks:], mask_rows[self._n_entry_masks:], strict=True))
+        infos["gains"] = gains
+        return rewards, terminated, truncated, infos, ended
+
+    def _per_env_info(self, infos: dict[str, Any], shown: np.ndarray, ended: np.ndarray, k0: np.ndarray
+                      ) -> dict[str, Any]:
+        """``infos`` with the per-env entries: the robot's own step entries (``_step_info``) of the envs in
+        ``shown``, ``episode_metrics`` and ``scenario`` of the envs in ``ended``."""
         extra = self.envs[0]._extra_info
-        terminated, truncated = self._flags()
-        ended = stepped & (terminated | truncated)
-        for i in np.flatnonzero(stepped & (ended | extra)):
+        for i in np.flatnonzero((shown & extra) | ended):
             env = self.envs[i]
-            more = env._step_info(int(k0[i])) if extra else {}
+            more = env._step_info(int(k0[i])) if extra and shown[i] else {}
             if ended[i]:
                 more["episode_metrics"] = env.episode_metrics()
                 more["scenario"] = dict(env.scenario)
@@ -394,18 +477,21 @@ class TargetTrackVectorEnv(VectorEnv):
         a = self._check_actions(actions)
         k0 = self._k.copy()
         mode = self.autoreset_mode
-        resetting = self._autoreset if mode == AutoresetMode.NEXT_STEP else ~self._all
+        resetting = self._autoreset if mode == AutoresetMode.NEXT_STEP else self._none
         stepped = ~resetting
         self._advance(a, stepped)
-        terminated, truncated = self._flags()
-        terminated &= stepped
-        truncated &= stepped
-        rewards = np.where(stepped, self._reward, 0.0)
-        done = terminated | truncated
         same_step = mode == AutoresetMode.SAME_STEP
-        # SAME_STEP: an env that ended reports its step info in final_info only, its reset info on top.
-        infos = self._batched_info(stepped & ~done if same_step else stepped, k0)
-        if same_step and done.any():
+        if not same_step:
+            rewards, terminated, truncated, infos, n_ended = self._gather(stepped, stepped)
+            done = terminated | truncated
+            if n_ended or self.envs[0]._extra_info:
+                infos = self._per_env_info(infos, stepped, done, k0)
+        else:
+            # SAME_STEP: an env that ended reports its step info in final_info only, its reset info on top.
+            terminated, truncated = self._ended_flags(stepped)
+            done = terminated | truncated
+            rewards, terminated, truncated, infos, _ = self._gather(stepped, stepped & ~done)
+            infos = self._per_env_info(infos, stepped & ~done, self._none, k0)
             final_obs = self._obs.copy()
             for i in np.flatnonzero(done):
                 i = int(i)
@@ -416,8 +502,15 @@ class TargetTrackVectorEnv(VectorEnv):
         for i in np.flatnonzero(resetting):
             _, info = self._reset_env(int(i))
             infos = self._add_info(infos, info, int(i))
-        self._autoreset = done.copy() if mode == AutoresetMode.NEXT_STEP else np.zeros_like(done)
+        self._autoreset = done if mode == AutoresetMode.NEXT_STEP else self._none.copy()
         return self._obs.copy(), rewards, terminated, truncated, infos
+
+    def _ended_flags(self, stepped: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """terminated, truncated of the envs in ``stepped`` after their last step (as
+        ``TargetTrackEnv._end_step``)."""
+        terminated = (self._diverged | self._force_exceeded) & stepped
+        truncated = ~terminated & (self._k >= self.n_physics) & stepped
+        return terminated, truncated
 
     def render(self) -> tuple[Any, ...]:
         return tuple(env.render() for env in self.envs)

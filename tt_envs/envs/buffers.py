@@ -14,6 +14,7 @@ from gymnasium import spaces
 from tt_envs import families
 from tt_envs.envs import adapt, mjc
 from tt_envs.envs.records import (
+    OUT_FLAGS,
     ActionState,
     AdaptState,
     Batch,
@@ -25,6 +26,8 @@ from tt_envs.envs.records import (
     StepRecord,
     TaskState,
     TaskStep,
+    out_float_slices,
+    out_float_width,
     step_record,
     take_batch_slot,
 )
@@ -103,17 +106,15 @@ class StepBuffers:
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
         self._obs = np.zeros(n_obs)
         # What one agent step returns, and the episode's counters (both loops write these).
-        self._out = StepOutput(
-            obs=z("out.obs", n_obs, np.float32), k=z("out.k", 1, np.int64), t=z("out.t", 1),
-            reward=z("out.reward", 1), reward_position=z("out.reward_position", 1),
-            reward_force=z("out.reward_force", 1), penalty=z("out.penalty", 1),
-            remaining_cost=z("out.remaining_cost", 1), total_remaining=z("out.total_remaining", 1),
-            max_normal_force=z("out.max_normal_force", 1), contact_fraction=z("out.contact_fraction", 1),
-            in_contact=z("out.in_contact", 1, np.bool_), diverged=z("out.diverged", 1, np.bool_),
-            force_exceeded=z("out.force_exceeded", 1, np.bool_), ended=z("out.ended", 1, np.bool_),
-            total_position=z("out.total_position", 1), total_force=z("out.total_force", 1),
-            total_penalty=z("out.total_penalty", 1),
-            x=z("out.x", n), x_des=z("out.x_des", n), f=z("out.f", n), f_des=z("out.f_des", n))
+        # The float and the flag fields each lie in one row of their own batch buffer ("out.float",
+        # "out.flags"; layouts OUT_FLOATS, OUT_FLAGS), so that a vector env reads every env's step output
+        # in one pass (tt_envs.vector) instead of one array per field.
+        floats, flags = z("out.float", out_float_width(n)), z("out.flags", len(OUT_FLAGS), np.bool_)
+        fields = {name: floats[lo:hi] for name, (lo, hi) in out_float_slices(n).items()}
+        fields.update({name: flags[i:i + 1] for i, name in enumerate(OUT_FLAGS)})
+        self._out = StepOutput(obs=z("out.obs", n_obs, np.float32), k=z("out.k", 1, np.int64), **fields)
+        # The gains the step reads: a batch row too, for the same reason.
+        self.law.gain_vector = _into(z, "law.gains", self.law.gain_vector)
         self._out.k[0] = self.n_physics  # step() refuses to run until reset()
         self._out.ended[0] = True
         self._command = z("task.command", 3)   # desired force, trajectory amplitude, period (observation)

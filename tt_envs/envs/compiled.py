@@ -55,8 +55,8 @@ class CompiledStep(NamedTuple):
     agent_step: Callable
     #: ``observe(rec)``: write the observation of the current state into ``rec.out.obs``.
     observe: Callable
-    #: ``batch_step(recs, actions, active, ok, counter)``: ``agent_step`` over a vector env's envs
-    #: (``tt_envs.vector``), any number of threads at once.
+    #: ``batch_step(recs, actions, active, ok, ctl, helper, seen, spin_ns, fns)``: ``agent_step`` over a
+    #: vector env's envs (``tt_envs.vector``), by the caller and its helper threads at once (``envs/sync.py``).
     batch_step: Callable
 
 

@@ -22,10 +22,9 @@ import mujoco
 import numpy as np
 from llvmlite import ir
 from numba import types
-from numba.core import cgutils
 from numba.extending import intrinsic, overload
 
-__all__ = ["MjFunctions", "addresses", "fetch_add", "mj_apply_ft", "mj_jac_site", "mj_step1", "mj_step2"]
+__all__ = ["MjFunctions", "addresses", "call_void", "mj_apply_ft", "mj_jac_site", "mj_step1", "mj_step2"]
 
 
 def _libmujoco() -> ctypes.CDLL:
@@ -66,7 +65,7 @@ def addresses() -> MjFunctions:
 
 
 @intrinsic
-def _call_void(typingctx: Any, fn: Any, args: Any) -> Any:
+def call_void(typingctx: Any, fn: Any, args: Any) -> Any:
     """Call the C function at address ``fn`` (an int64) with the integers in the tuple ``args``, each passed
     as its own width; returns nothing."""
     if not isinstance(fn, types.Integer) or not isinstance(args, types.BaseTuple):
@@ -109,18 +108,18 @@ def mj_jac_site(mj: Any, jacp: np.ndarray, jacr: np.ndarray, site: int) -> None:
 
 @overload(mj_step1)
 def _mj_step1(mj):  # noqa: ANN001, ANN202 (numba matches these names against the impl)
-    return lambda mj: _call_void(mj.fn.step1, (mj.m, mj.d))
+    return lambda mj: call_void(mj.fn.step1, (mj.m, mj.d))
 
 
 @overload(mj_step2)
 def _mj_step2(mj):  # noqa: ANN001, ANN202
-    return lambda mj: _call_void(mj.fn.step2, (mj.m, mj.d))
+    return lambda mj: call_void(mj.fn.step2, (mj.m, mj.d))
 
 
 @overload(mj_apply_ft)
 def _mj_apply_ft(mj, force, torque, point, body, qfrc):  # noqa: ANN001, ANN202
     def impl(mj, force, torque, point, body, qfrc):  # noqa: ANN001, ANN202
-        _call_void(mj.fn.apply_ft, (mj.m, mj.d, force.ctypes.data, torque.ctypes.data, point.ctypes.data,
+        call_void(mj.fn.apply_ft, (mj.m, mj.d, force.ctypes.data, torque.ctypes.data, point.ctypes.data,
                                     np.int32(body), qfrc.ctypes.data))
     return impl
 
@@ -128,31 +127,5 @@ def _mj_apply_ft(mj, force, torque, point, body, qfrc):  # noqa: ANN001, ANN202
 @overload(mj_jac_site)
 def _mj_jac_site(mj, jacp, jacr, site):  # noqa: ANN001, ANN202
     def impl(mj, jacp, jacr, site):  # noqa: ANN001, ANN202
-        _call_void(mj.fn.jac_site, (mj.m, mj.d, jacp.ctypes.data, jacr.ctypes.data, np.int32(site)))
+        call_void(mj.fn.jac_site, (mj.m, mj.d, jacp.ctypes.data, jacr.ctypes.data, np.int32(site)))
     return impl
-
-
-def fetch_add(counter: np.ndarray, value: int) -> int:
-    """``counter[0] += value``, returning the old value (atomic in compiled code)."""
-    old = int(counter[0])
-    counter[0] = old + value
-    return old
-
-
-@intrinsic
-def _fetch_add(typingctx: Any, counter: Any, value: Any) -> Any:
-    sig = types.int64(counter, value)
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        ty = signature.args[0]
-        array = context.make_array(ty)(context, builder, args[0])
-        ptr = cgutils.get_item_pointer(context, builder, ty, array, [context.get_constant(types.intp, 0)])
-        return builder.atomic_rmw("add", ptr, args[1], "seq_cst")
-
-    return sig, codegen
-
-
-@overload(fetch_add)
-def _fetch_add_overload(counter, value):  # noqa: ANN001, ANN202
-    # One atomic read-modify-write: numba has no atomics of its own on the CPU.
-    return lambda counter, value: _fetch_add(counter, value)

@@ -166,6 +166,32 @@ class StepOutput(NamedTuple):
     f_des: Array
 
 
+#: StepOutput's float64 fields, in the order they lie in one row (``out.float``), and their widths
+#: (``"n"``: the task size). ``obs`` (float32) and ``k`` (int64) have buffers of their own.
+OUT_FLOATS: tuple[tuple[str, int | str], ...] = (
+    ("reward", 1), ("t", 1), ("reward_position", 1), ("reward_force", 1), ("penalty", 1), ("remaining_cost", 1),
+    ("total_remaining", 1), ("max_normal_force", 1), ("contact_fraction", 1), ("total_position", 1),
+    ("total_force", 1), ("total_penalty", 1), ("x", "n"), ("x_des", "n"), ("f", "n"), ("f_des", "n"),
+)
+#: StepOutput's bool fields, in the order they lie in one row (``out.flags``).
+OUT_FLAGS: tuple[str, ...] = ("in_contact", "diverged", "force_exceeded", "ended")
+
+
+def out_float_slices(n_task: int) -> dict[str, tuple[int, int]]:
+    """Where each float field of StepOutput lies in the ``out.float`` row: ``{name: (start, stop)}``."""
+    slices, at = {}, 0
+    for name, width in OUT_FLOATS:
+        w = n_task if width == "n" else int(width)
+        slices[name] = (at, at + w)
+        at += w
+    return slices
+
+
+def out_float_width(n_task: int) -> int:
+    """Length of the ``out.float`` row."""
+    return max(hi for _, hi in out_float_slices(n_task).values())
+
+
 class SensorState(NamedTuple):
     """The force sensor's noise (per physics step) and bias."""
 

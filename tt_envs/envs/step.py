@@ -11,7 +11,8 @@ import math
 
 from tt_envs.envs.adapt import adapt_push, adapt_update
 from tt_envs.envs.compiled import _observe, apply_action, finish_step
-from tt_envs.envs.mjc import fetch_add, mj_apply_ft, mj_step1, mj_step2
+from tt_envs.envs.mjc import mj_apply_ft, mj_step1, mj_step2
+from tt_envs.envs.sync import ASLEEP, STOPPED, claim, enter, leave, publish, wait_for_work, wait_idle
 from tt_envs.jit import njit
 from tt_envs.tasks.kernels import (
     axis_trajectory,
@@ -151,14 +152,34 @@ def agent_step(rec, action) -> bool:
 
 
 @njit(cache=True, nogil=True)
-def batch_step(recs, actions, active, ok, counter) -> None:
-    """``agent_step`` on every env ``b`` with ``active[b]``, each ``b`` taken from the atomic ``counter[0]``
-    (set it to 0 first), until all are taken. Several threads can run it at once on the same arguments:
-    each env is stepped by exactly one of them."""
+def batch_step(recs, actions, active, ok, ctl, helper, seen, spin_ns, fns) -> int:
+    """``agent_step`` on every env ``b`` with ``active[b]``, shared out among the threads of a vector env's
+    team through the control array ``ctl`` (the protocol: ``envs/sync.py``).
+
+    The caller (``helper = -1``) opens the call, steps envs until none is left, waits for the helpers'
+    last ones and returns 0. Helper ``helper >= 0``, whose last call was ``seen``, waits for a call,
+    steps envs until none is left, and waits again: it returns ``seen`` once it has polled ``spin_ns``
+    without a call (then it blocks in Python until woken), or -1 once the team stops. ``fns`` is
+    ``sync.os_functions()``."""
     n = actions.shape[0]
+    if helper < 0:
+        publish(ctl)
     while True:
-        b = fetch_add(counter, 1)
-        if b >= n:
-            return
-        if active[b]:
-            ok[b] = agent_step(recs[b], actions[b])
+        if helper >= 0:
+            gen = wait_for_work(ctl, helper, seen, spin_ns, fns)
+            if gen == STOPPED:
+                return -1
+            if gen == ASLEEP:
+                return seen
+            seen = gen
+        enter(ctl)
+        while True:
+            b = claim(ctl, n, helper)
+            if b < 0:
+                break
+            if active[b]:
+                ok[b] = agent_step(recs[b], actions[b])
+        leave(ctl)
+        if helper < 0:
+            wait_idle(ctl, fns)
+            return 0
