@@ -2,9 +2,10 @@
 envs/compiled.py), compiles nothing, and gets bit-equal results; a stale or damaged cache is rebuilt.
 
 The processes run a copy of the package with its cache in the copy's own folders (a writable install's
-default), compiled cold once for the module; each test copies that copy, cache and all, so the module
-pays for one cold compilation of the three steps and one compilation of the planar step per test that
-starts cold or invalidates a cache. Where ``NUMBA_CACHE_DIR`` sends the files is test_the_cache_folder_follows_..."""
+default), compiled cold once for the module (the planar step); each test copies that copy, cache and
+all, so the module pays for one compilation of the planar step per test that starts cold or
+invalidates a cache. That every robot's step caches is checked in this checkout's own cache, which the
+rest of the suite fills anyway. Where ``NUMBA_CACHE_DIR`` sends the files is test_the_cache_folder_follows_..."""
 
 from __future__ import annotations
 
@@ -81,24 +82,32 @@ def _fresh(folder: Path) -> Path:
 
 @pytest.fixture(scope="module")
 def compiled(tmp_path_factory) -> tuple[Path, dict]:
-    """A copy of the package whose first process compiled every env's step into the package's own
+    """A copy of the package whose first process compiled the planar step into the package's own
     ``__pycache__`` (the cache folder of a writable install): the one cold compilation of this module,
     shared by its tests (each works on its own copy of this one)."""
     package = _fresh(tmp_path_factory.mktemp("compiled"))
-    planar = _probe(package, ENVS[:1])
-    assert planar["compiles"] > 0  # no cache yet: the first process compiles
-    first = _probe(package, ENVS)  # the planar step from the cache, the other two compiled
-    assert 0 < first["compiles"] and first["results"][ENVS[0]] == planar["results"][ENVS[0]]
-    return package, first | {"planar_compiles": planar["compiles"]}
+    first = _probe(package, ENVS[:1])
+    assert first["compiles"] > 0  # no cache yet: the first process compiles
+    return package, first
 
 
 def test_second_process_compiles_nothing_and_matches_the_first(compiled):
     package, first = compiled
-    second = _probe(package, ENVS)
+    second = _probe(package, ENVS[:1])
     assert second["compiles"] == 0, "a fresh process compiled again: the cache did not apply"
     assert second["results"] == first["results"]
     steps = list((package / "tt_envs" / "__pycache__" / "tt-envs" / "steps").glob("*/step_*.py"))
-    assert len(steps) == 3  # one generated step per (robot, law), in the package's cache folder
+    assert len(steps) == 1  # one generated step per (robot, law), in the package's cache folder
+
+
+def test_every_robot_is_loaded_from_the_cache():
+    """Every robot's step caches, in this checkout's own cache (the one its tests and users fill): once a
+    process has run the three envs (compiling what no process had yet), the next compiles nothing and
+    matches it. A hook that bakes a process's address into its code would compile again here."""
+    first = _probe(ROOT, ENVS)
+    second = _probe(ROOT, ENVS)
+    assert second["compiles"] == 0, "a fresh process compiled again: some robot's step did not cache"
+    assert second["results"] == first["results"]
 
 
 def test_processes_starting_together_compile_each_function_once(compiled, tmp_path):
@@ -111,7 +120,7 @@ def test_processes_starting_together_compile_each_function_once(compiled, tmp_pa
     outs = [p.communicate(timeout=600) for p in procs]
     assert all(p.returncode == 0 for p in procs), [err[-2000:] for _, err in outs]
     runs = [json.loads(out.strip().splitlines()[-1]) for out, _ in outs]
-    assert sum(r["compiles"] for r in runs) == compiled[1]["planar_compiles"]
+    assert sum(r["compiles"] for r in runs) == compiled[1]["compiles"]
     assert all(r["results"] == {ENVS[0]: compiled[1]["results"][ENVS[0]]} for r in runs)
 
 
