@@ -47,6 +47,12 @@ docs: $(STAMP)
 wheel-check: $(STAMP)
 	PY=$(PY) PYTHON=$(PYTHON) scripts/check_wheel.sh
 
+# numpy picks SIMD kernels by CPU, and its AVX-512 ones (exp, log, power, sin, ...) round differently in
+# the last bits; on the AVX2 ones every x86-64 machine of the last decade computes the same numbers.
+# numpy reads the variable when it loads, so it is set here, for every process of the recipe (agents
+# pins Intel MKL, torch's BLAS, to its AVX2 branch the same way: agents/__init__.py). Unknown names
+# (the other numpy generation's) are ignored.
+eval: export NPY_DISABLE_CPU_FEATURES = X86_V4 AVX512_ICL AVX512_SPR AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512FP16
 eval: $(STAMP)
 	$(VENV)/bin/tt-eval --suite all --out results
 	$(VENV)/bin/tt-eval --suite heldout-puma --policy models/puma_gains --gains models/tuned/puma.yaml

@@ -290,3 +290,25 @@ def test_a_real_saved_sb3_model_runs_as_trained(tmp_path, heldout_file):
     env.close()
     assert row["cost"] == pytest.approx(-total, rel=1e-12) and row["agent_steps"] == round(EPISODE / 0.05)
     assert row["cost"] == pytest.approx(info["episode_metrics"]["cost"], rel=1e-9)
+
+
+def test_importing_agents_pins_mkl_to_one_kernel_branch():
+    """A trained policy's actions come from torch's BLAS (Intel MKL on x86), whose kernels differ by CPU in
+    the last bits; ``agents`` sets ``MKL_CBWR`` when imported, before MKL's first call (a user's own value
+    wins), and the policy's arithmetic is then that of the pinned branch."""
+    import os
+    import subprocess
+
+    code = ("import os, hashlib, agents, torch; torch.manual_seed(0); layer = torch.nn.Linear(37, 64); "
+            "y = torch.tanh(layer(torch.randn(5, 37))); "
+            "print(os.environ.get('MKL_CBWR'), hashlib.sha256(y.detach().numpy().tobytes()).hexdigest())")
+    base = {k: v for k, v in os.environ.items() if k != "MKL_CBWR"}
+
+    def run(**extra):
+        return subprocess.run([sys.executable, "-c", code], env={**base, **extra}, capture_output=True, text=True,
+                              check=True).stdout.split()
+
+    pinned, digest = run()
+    assert pinned == "AVX2,STRICT"
+    assert run(MKL_CBWR="AVX2,STRICT") == [pinned, digest]  # what an explicit pin computes
+    assert run(MKL_CBWR="COMPATIBLE")[0] == "COMPATIBLE"
