@@ -4,7 +4,7 @@
     python scripts/bench_batched.py --envs TargetTrack-Planar-v0 --rounds 200 --out bench/batched.json
 
 For each env: ``rollout`` steps 8 copies of the env's compiled model for the same number of physics
-steps with 1 and with 2 threads (zero control: physics only); the vector env
+steps on the calling thread and on 2 pool threads (zero control: physics only); the vector env
 (``tt_envs.vector.TargetTrackVectorEnv``, zero actions, its full ``step`` with info and autoreset) does
 the same with ``num_threads`` 1 and 2. The figure of merit is the ratio of the two speed-ups
 (ours / rollout's): 1.0 means our Python side and thread hand-off cost nothing that MuJoCo's C loop
@@ -46,10 +46,13 @@ def measure(env_id: str, n_envs: int, agent_steps: int, rounds: int) -> dict[str
     mujoco.mj_getState(model, probe.data, state, spec)
     initial = np.tile(state, (n_envs, 1))
     control = np.zeros((n_envs, n_physics, model.nu))
-    runners = {1: rollout.Rollout(nthread=1), 2: rollout.Rollout(nthread=2)}
+    # One thread: nthread=0 runs on the calling thread, as our 1-thread step does (nthread=1 would run on
+    # a pool thread, which the scheduler may put on the other vCPU: on this project's VMs the two vCPUs'
+    # speeds differ by up to 50 % for minutes, and the 1-thread timings then compared different cores).
+    runners = {1: rollout.Rollout(nthread=0), 2: rollout.Rollout(nthread=2)}
 
     def mj_roll(threads: int) -> None:
-        # rollout takes one MjData per thread.
+        # rollout takes one MjData per thread (the calling thread's, for nthread=0).
         runners[threads].rollout([model] * n_envs, datas[:threads], initial, control, nstep=n_physics)
 
     name = tt_envs.registry.robot(env_id).name
