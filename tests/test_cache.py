@@ -2,9 +2,9 @@
 envs/compiled.py), compiles nothing, and gets bit-equal results; a stale or damaged cache is rebuilt.
 
 The processes run a copy of the package with its cache in the copy's own folders (a writable install's
-default), compiled cold once for the module (the planar step); each test copies that copy, cache and
-all, so the module pays for one compilation of the planar step per test that starts cold or
-invalidates a cache. That every robot's step caches is checked in this checkout's own cache, which the
+default), compiled cold once for the module (the planar step, by two processes started together);
+each test copies that copy, cache and all, so the module pays for one compilation of the planar step
+per test that invalidates a cache. That every robot's step caches is checked in this checkout's own cache, which the
 rest of the suite fills anyway. Where ``NUMBA_CACHE_DIR`` sends the files is test_the_cache_folder_follows_..."""
 
 from __future__ import annotations
@@ -46,8 +46,10 @@ PROBE = textwrap.dedent("""
                 if term or trunc:
                     break
             out[env_id] = [float(total).hex(), h.hexdigest()]
-    starts = [e for e in compiles.buffer if e[1].is_start]
-    print(json.dumps({"compiles": len(starts), "results": out}))
+    starts = [e[1].data for e in compiles.buffer if e[1].is_start]
+    names = sorted(f"{d['dispatcher'].py_func.__module__}.{d['dispatcher'].py_func.__qualname__}{d['args']}"
+                   for d in starts)
+    print(json.dumps({"compiles": len(starts), "compiled": names, "results": out}))
 """)
 
 ENVS = ["TargetTrack-Planar-v0", "TargetTrack-PUMA-v0", "TargetTrack-Stewart-v0"]
@@ -80,15 +82,35 @@ def _fresh(folder: Path) -> Path:
     return folder
 
 
+def _together(package: Path, envs: list[str]) -> list[dict]:
+    """The probe in two fresh processes started at once."""
+    procs = [subprocess.Popen([sys.executable, "-c", PROBE, *envs], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, env=_probe_env(package), cwd=package) for _ in range(2)]
+    outs = [p.communicate(timeout=600) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [err[-2000:] for _, err in outs]
+    return [json.loads(out.strip().splitlines()[-1]) for out, _ in outs]
+
+
 @pytest.fixture(scope="module")
 def compiled(tmp_path_factory) -> tuple[Path, dict]:
-    """A copy of the package whose first process compiled the planar step into the package's own
-    ``__pycache__`` (the cache folder of a writable install): the one cold compilation of this module,
-    shared by its tests (each works on its own copy of this one)."""
+    """A copy of the package whose cache (in the package's own ``__pycache__``, the cache folder of a
+    writable install) two processes started together compiled cold: the one cold compilation of this
+    module, shared by its tests (each works on its own copy of this one)."""
     package = _fresh(tmp_path_factory.mktemp("compiled"))
-    first = _probe(package, ENVS[:1])
-    assert first["compiles"] > 0  # no cache yet: the first process compiles
-    return package, first
+    runs = _together(package, ENVS[:1])
+    return package, {"runs": runs, "results": runs[0]["results"]}
+
+
+def test_processes_starting_together_compile_each_function_once(compiled):
+    """Two processes on one cold cache (workers starting together): one compiles each function, the
+    other waits for its lock and loads it (tt_envs.jit.CheckedCache), and both get the same results.
+    Without the lock each would compile every function."""
+    runs = compiled[1]["runs"]
+    names = [set(r["compiled"]) for r in runs]
+    assert all(len(r["compiled"]) == len(n) for r, n in zip(runs, names, strict=True))  # once within a process
+    assert names[0] | names[1] and not names[0] & names[1], sorted(names[0] & names[1])[:5]
+    assert any("agent_step" in name for name in names[0] | names[1])
+    assert runs[0]["results"] == runs[1]["results"]
 
 
 def test_second_process_compiles_nothing_and_matches_the_first(compiled):
@@ -108,20 +130,6 @@ def test_every_robot_is_loaded_from_the_cache():
     second = _probe(ROOT, ENVS)
     assert second["compiles"] == 0, "a fresh process compiled again: some robot's step did not cache"
     assert second["results"] == first["results"]
-
-
-def test_processes_starting_together_compile_each_function_once(compiled, tmp_path):
-    """Two processes on one cold cache (workers starting together): one compiles each function, the
-    other waits for its lock and loads it (tt_envs.jit.CheckedCache); between them they compile what one
-    cold process does, and both get the cached process's results."""
-    package = _fresh(tmp_path / "pkg")
-    procs = [subprocess.Popen([sys.executable, "-c", PROBE, ENVS[0]], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True, env=_probe_env(package), cwd=package) for _ in range(2)]
-    outs = [p.communicate(timeout=600) for p in procs]
-    assert all(p.returncode == 0 for p in procs), [err[-2000:] for _, err in outs]
-    runs = [json.loads(out.strip().splitlines()[-1]) for out, _ in outs]
-    assert sum(r["compiles"] for r in runs) == compiled[1]["compiles"]
-    assert all(r["results"] == {ENVS[0]: compiled[1]["results"][ENVS[0]]} for r in runs)
 
 
 def test_a_damaged_cache_is_rebuilt_not_trusted(compiled, tmp_path):

@@ -311,4 +311,6 @@ def test_importing_agents_pins_mkl_to_one_kernel_branch():
     pinned, digest = run()
     assert pinned == "AVX2,STRICT"
     assert run(MKL_CBWR="AVX2,STRICT") == [pinned, digest]  # what an explicit pin computes
-    assert run(MKL_CBWR="COMPATIBLE")[0] == "COMPATIBLE"
+    user = subprocess.run([sys.executable, "-c", "import os, agents; print(os.environ['MKL_CBWR'])"],
+                          env={**base, "MKL_CBWR": "COMPATIBLE"}, capture_output=True, text=True, check=True)
+    assert user.stdout.strip() == "COMPATIBLE"
