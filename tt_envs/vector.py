@@ -211,7 +211,11 @@ def _gather_step(out_float, out_flags, gains, k, n_physics, stepped, shown, rewa
     counts[0], counts[1] = ended, n_shown
 
 
+# The reward's column in an out.float row. _gather_step takes it as a constant, so it must not move with
+# the task size: it lies before every field whose width is the task size (records.OUT_FLOATS).
 _REWARD = out_float_slices(1)["reward"][0]
+if any(out_float_slices(n)["reward"][0] != _REWARD for n in range(1, 13)):
+    raise RuntimeError("records.OUT_FLOATS: 'reward' must lie before the fields of task width")
 _DIVERGED, _FORCE_EXCEEDED = OUT_FLAGS.index("diverged"), OUT_FLAGS.index("force_exceeded")
 
 
