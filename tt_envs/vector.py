@@ -65,7 +65,7 @@ from numba.typed import List as TypedList
 
 from tt_envs.envs import sync
 from tt_envs.envs.base import OUT_INFO, TargetTrackEnv
-from tt_envs.envs.records import OUT_FLAGS, Batch, batch_slot, out_float_slices, out_float_width
+from tt_envs.envs.records import OUT_FLAGS, OUT_FLOATS, Batch, batch_slot, out_float_slices, out_float_width
 from tt_envs.jit import njit
 from tt_envs.registry import robot as find_robot
 from tt_envs.validation import is_integer
@@ -214,7 +214,7 @@ def _gather_step(out_float, out_flags, gains, k, n_physics, stepped, shown, rewa
 # The reward's column in an out.float row. _gather_step takes it as a constant, so it must not move with
 # the task size: it lies before every field whose width is the task size (records.OUT_FLOATS).
 _REWARD = out_float_slices(1)["reward"][0]
-if any(out_float_slices(n)["reward"][0] != _REWARD for n in range(1, 13)):
+if any(width == "n" for _, width in OUT_FLOATS[:[name for name, _ in OUT_FLOATS].index("reward")]):
     raise RuntimeError("records.OUT_FLOATS: 'reward' must lie before the fields of task width")
 _DIVERGED, _FORCE_EXCEEDED = OUT_FLAGS.index("diverged"), OUT_FLAGS.index("force_exceeded")
 
