@@ -299,18 +299,16 @@ def test_importing_agents_pins_mkl_to_one_kernel_branch():
     import os
     import subprocess
 
-    code = ("import os, hashlib, agents, torch; torch.manual_seed(0); layer = torch.nn.Linear(37, 64); "
-            "y = torch.tanh(layer(torch.randn(5, 37))); "
-            "print(os.environ.get('MKL_CBWR'), hashlib.sha256(y.detach().numpy().tobytes()).hexdigest())")
+    policy = ("import os, hashlib, agents, torch; torch.manual_seed(0); layer = torch.nn.Linear(37, 64); "
+              "y = torch.tanh(layer(torch.randn(5, 37))); "
+              "print(os.environ.get('MKL_CBWR'), hashlib.sha256(y.detach().numpy().tobytes()).hexdigest())")
     base = {k: v for k, v in os.environ.items() if k != "MKL_CBWR"}
 
-    def run(**extra):
+    def run(code, **extra):
         return subprocess.run([sys.executable, "-c", code], env={**base, **extra}, capture_output=True, text=True,
                               check=True).stdout.split()
 
-    pinned, digest = run()
+    pinned, digest = run(policy)
     assert pinned == "AVX2,STRICT"
-    assert run(MKL_CBWR="AVX2,STRICT") == [pinned, digest]  # what an explicit pin computes
-    user = subprocess.run([sys.executable, "-c", "import os, agents; print(os.environ['MKL_CBWR'])"],
-                          env={**base, "MKL_CBWR": "COMPATIBLE"}, capture_output=True, text=True, check=True)
-    assert user.stdout.strip() == "COMPATIBLE"
+    assert run(policy, MKL_CBWR="AVX2,STRICT") == [pinned, digest]  # what an explicit pin computes
+    assert run("import os, agents; print(os.environ['MKL_CBWR'])", MKL_CBWR="COMPATIBLE") == ["COMPATIBLE"]
