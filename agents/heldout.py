@@ -36,7 +36,9 @@ def evaluate_heldout(policy: Any, env_id: str, env_kwargs: Mapping[str, Any], sc
     """Roll ``policy`` (or ``None``: the zero action) out once on every scenario.
 
     Returns ``{"mean_cost", "std_cost", "median_cost", "max_cost", "n_scenarios", "n_diverged",
-    "n_force_limit", "per_scenario": [{"name", "cost", "combined_error", "penalty", "remaining_cost", ...}]}``.
+    "n_force_limit", "success_rate", "per_scenario": [{"name", "cost", "combined_error", "penalty", "remaining_cost",
+    "success", "overforce_time", "max_normal_force", ...}]}`` (success and the over-force time: the env pages'
+    *Success*).
     """
     env = EnvFactory(env_id, dict(env_kwargs), scenarios)()
     if policy is None:
@@ -55,6 +57,9 @@ def evaluate_heldout(policy: Any, env_id: str, env_kwargs: Mapping[str, Any], sc
                 "remaining_cost": float(m.get("remaining_cost", 0.0)),
                 "diverged": bool(m.get("diverged", info.get("diverged", False))),
                 "force_limit_exceeded": bool(m.get("force_limit_exceeded", False)),
+                "success": bool(m.get("success", False)),
+                "overforce_time": float(m.get("overforce_time", math.nan)),
+                "max_normal_force": float(m.get("max_normal_force", math.nan)),
                 "agent_steps": steps,
             })
     finally:
@@ -64,6 +69,7 @@ def evaluate_heldout(policy: Any, env_id: str, env_kwargs: Mapping[str, Any], sc
         "mean_cost": float(costs.mean()), "std_cost": float(costs.std()), "median_cost": float(np.median(costs)),
         "max_cost": float(costs.max()), "n_scenarios": len(rows),
         "n_diverged": sum(r["diverged"] for r in rows), "n_force_limit": sum(r["force_limit_exceeded"] for r in rows),
+        "success_rate": float(np.mean([r["success"] for r in rows])),
         "per_scenario": rows,
     }
 

@@ -77,18 +77,23 @@ def markdown(suite_name: str, rows: Sequence[dict[str, Any]], ratios: Sequence[d
              "Error functions as in the paper: `force_sum` = `E_F = sum_k ||(I-S) F_e||`, `position_sum` = "
              "`E_X = sum_k ||S X_e||` over the episode at the 1 kHz control rate (N, m and rad); `_x`, `_y` ... "
              "suffixes are per-axis sums. The paper's sample rate is unknown, so compare ratios and orderings; "
-             "the integrals are rate-independent.", ""]
+             "the integrals are rate-independent. The benchmark columns (the env pages' *Success*): peak normal "
+             "force, time above 1.5 x the desired force, the fractions of the contact time with the force within "
+             "20 % of the desired and of the time with the pose error within the robot's tolerance, and success "
+             "(no protective stop, contact and both fractions >= 0.9).", ""]
     head = ["case", "controller", "source"]
     for k in keys:
         head += [f"{k} ours", f"{k} paper"]
-    head += ["∫‖F_e‖dt (N s)", "∫‖X_e‖dt (m s)", "mean F [2,12] s (N)", "contact held t>1 s", "diverged"]
+    head += ["∫‖F_e‖dt (N s)", "∫‖X_e‖dt (m s)", "mean F [2,12] s (N)", "contact held t>1 s", "diverged",
+             "force limit", "peak F (N)", "over-force (s)", "F in band", "X in tol.", "success"]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [r["case"], r["controller"], r["source"]]
         for k in keys:
             cells += [r.get(k), r["paper"].get(k)]
         cells += [r["force_integral"], r["position_integral"], r["mean_force_2_12"], r["contact_held_after_1s"],
-                  r["diverged"]]
+                  r["diverged"], bool(r["force_limit_exceeded"]), r["max_normal_force"], r["overforce_time"],
+                  r["force_in_band"], r["position_in_tolerance"], bool(r["success"])]
         lines.append("| " + " | ".join(_fmt(v) for v in cells) + " |")
     if ratios:
         lines += ["", "## HC / TT ratios (ours vs the paper's)", ""]
@@ -116,6 +121,9 @@ HELDOUT_COLUMNS = (
     ("mean cost", "mean_cost"), ("std", "std_cost"), ("median", "median_cost"), ("worst", "worst_cost"),
     ("best", "best_cost"), ("mean combined error", "mean_combined_error"),
     ("safety terminations", "safety_terminations"), ("divergences", "divergences"),
+    ("success rate", "success_rate"), ("mean over-force (s)", "mean_overforce_time"),
+    ("peak F (N)", "peak_normal_force"), ("mean F in band", "mean_force_in_band"),
+    ("mean X in tol.", "mean_position_in_tolerance"),
     ("mean cost / paper_tt", "mean_cost_vs_paper_tt"), ("combined error / paper_tt", "mean_combined_error_vs_paper_tt"),
     ("scenarios better than paper_tt", "wins_vs_paper_tt"),
 )
@@ -144,8 +152,11 @@ def heldout_markdown(results: dict[str, Any]) -> str:
              "pinned.", "",
              "**cost** = minus the episode return = combined error + penalties (lower is better); **combined error** "
              "= the weighted, normalised error integral `w_x ∫‖S X_e‖dt / x_scale + w_f ∫‖(I-S) F_e‖dt / f_scale`; "
-             "**safety terminations**: episodes ended by the contact-force limit; std is over scenarios (ddof 0); "
-             "ratios are of means, against `paper_tt`.", "",
+             "**safety terminations**: episodes ended by the contact-force limit (a protective stop at the physics "
+             "step); **success rate**, **over-force** (s above 1.5 x the desired force), **peak F** (the largest "
+             "normal force of any episode), **F in band** (fraction of the contact time within 20 % of the desired "
+             "force) and **X in tol.** (fraction of the time within the robot's pose tolerance): the env pages' "
+             "*Success*; std is over scenarios (ddof 0); ratios are of means, against `paper_tt`.", "",
              "## Summary", "", heldout_summary_table(results)]
     lines += ["## Methods", ""]
     for name, m in results["methods"].items():
@@ -154,7 +165,8 @@ def heldout_markdown(results: dict[str, Any]) -> str:
     by = {(r["scenario"], r["method"]): r for r in rows}
     scen = [s["name"] for s in results["scenarios"]]
     lines += ["", "## Cost per scenario", "",
-              "Cost (combined error in brackets); `S` marks a safety termination, `D` a divergence.", ""]
+              "Cost (combined error in brackets); `S` marks a safety termination, `D` a divergence, `F` an "
+              "episode that did not succeed.", ""]
     head = ["scenario", *methods, "best"]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for s in scen:
@@ -164,7 +176,8 @@ def heldout_markdown(results: dict[str, Any]) -> str:
             if r is None:
                 cells.append("-")
                 continue
-            flags = ("S" if r["force_limit_exceeded"] else "") + ("D" if r["diverged"] else "")
+            flags = ("S" if r["force_limit_exceeded"] else "") + ("D" if r["diverged"] else "") + \
+                ("" if r.get("success") else "F")
             cells.append(f"{_fmt(r['cost'])} ({_fmt(r['combined_error'])}){' ' + flags if flags else ''}")
         cells.append(min(done, key=lambda m: by[(s, m)]["cost"]) if done else "-")
         lines.append("| " + " | ".join(cells) + " |")

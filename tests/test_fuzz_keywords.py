@@ -23,6 +23,7 @@ VALID: dict[str, set[str]] = {
     "gravity": {"bool"}, "randomize": {"bool"}, "gains": set(), "adaptation_obs": {"bool"},
     "gravity_compensation": {"bool"},  # True is the default; False needs action_mode="torque"
     "obs_history": set(),  # a count of agent steps, and it needs adaptation_obs=True
+    "success": set(),  # a dict of criteria (tests/test_protective_stop.py probes its keys)
     # numbers with an upper bound (physics, workspace, memory)
     "desired_force": set(), "friction": set(), "trajectory_amplitude": set(), "trajectory_period": set(),
     "wall_stiffness": set(), "wall_damping": set(), "plane_stiffness": set(), "plane_damping": set(),

@@ -244,7 +244,9 @@ def test_missing_policy_and_misplaced_options(tmp_path, heldout_file, capsys):
 
 def test_summary_ratios_wins_and_the_median_scenario():
     rows = [{"method": m, "scenario": s, "cost": c, "combined_error": c - p, "penalty": p,
-             "force_limit_exceeded": p > 0, "diverged": False, "cost_matches_metrics": True, "wall_time_s": 0.1}
+             "force_limit_exceeded": p > 0, "diverged": False, "cost_matches_metrics": True, "wall_time_s": 0.1,
+             "success": p == 0 and c < 2.5, "overforce_time": 0.1 * c, "max_normal_force": 10 + c,
+             "force_in_band": 0.9, "position_in_tolerance": 1.0 / c}
             for m, s, c, p in [("paper_tt", "a", 1.0, 0.0), ("paper_tt", "b", 3.0, 0.0), ("paper_tt", "c", 2.0, 0.0),
                                ("tuned", "a", 0.5, 0.0), ("tuned", "b", 103.0, 100.0), ("tuned", "c", 1.0, 0.0)]]
     s = summarise(rows, ["paper_tt", "tuned", "trained"])
@@ -254,6 +256,12 @@ def test_summary_ratios_wins_and_the_median_scenario():
     assert s["tuned"]["mean_combined_error_vs_paper_tt"] == pytest.approx(4.5 / 6)
     assert s["tuned"]["wins_vs_paper_tt"] == 2 and s["tuned"]["safety_terminations"] == 1
     assert s["paper_tt"]["median_cost"] == 2.0 and representative_scenario(rows) == "c"
+    # The benchmark columns: success rate, mean over-force time, the largest peak force, mean fractions.
+    assert s["paper_tt"]["success_rate"] == pytest.approx(2 / 3) and s["tuned"]["success_rate"] == pytest.approx(2 / 3)
+    assert s["tuned"]["mean_overforce_time"] == pytest.approx(0.1 * 104.5 / 3)
+    assert s["tuned"]["peak_normal_force"] == 113.0 and s["paper_tt"]["peak_normal_force"] == 13.0
+    assert s["paper_tt"]["mean_position_in_tolerance"] == pytest.approx((1 + 1 / 3 + 1 / 2) / 3)
+    assert s["tuned"]["mean_force_in_band"] == pytest.approx(0.9)
 
 
 def test_a_real_saved_sb3_model_runs_as_trained(tmp_path, heldout_file):

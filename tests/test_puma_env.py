@@ -151,9 +151,14 @@ def test_divergence_terminates_with_flag_and_finite_observation():
         obs, r, term, trunc, info = env.step(np.ones(6))
         if term or trunc:
             break
-    # A diverged step's errors are dropped: its reward is its penalty and the charge for the time cut off.
-    assert term and info["diverged"] and r == -(info["penalty"] + info["remaining_cost"])
-    assert info["penalty"] == env.divergence_penalty == env.worst_episode_cost and info["remaining_cost"] > 0
+    # The stop acts on the diverged physics step: the agent step's errors count up to it (not its own),
+    # then its penalty and the charge for the time cut off from that step on.
+    assert term and info["diverged"]
+    assert r == pytest.approx(info["reward_position"] + info["reward_force"] - info["penalty"] - info["remaining_cost"],
+                              rel=1e-12)
+    assert info["penalty"] == env.divergence_penalty == env.worst_episode_cost
+    assert env._k == info["stop_step"] and len(env.episode_log()["t"]) == env._k
+    assert info["remaining_cost"] == env.termination_cost_rate * (env.n_physics - env._k) * env.dt_physics
     assert np.isfinite(obs).all() and env.observation_space.contains(obs)
     env.reset(seed=0)
     assert not env._diverged and env.data.time == 0.0

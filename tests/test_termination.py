@@ -38,8 +38,9 @@ def _run(env, policy, seed: int, rng: np.random.Generator):
     rate = (u.position_weight * masked_norms(log["X_e"], u.delta) / u.position_scale
             + u.force_weight * masked_norms(log["F_e"], u.force_mask) / u.force_scale)
     assert info["episode_metrics"]["cost"] == pytest.approx(-total, rel=1e-12)  # return = -cost, exactly
-    # The rows of the terminating agent step are excluded: its state is what tripped the check.
-    running = rate[: max(len(rate) - u.frame_skip, 0)] if terminated else rate
+    # The log ends at the protective stop: a diverged physics step is not in it (its errors do not
+    # count); an over-force step is, and its force is what tripped the check.
+    running = rate[:-1] if info["force_limit_exceeded"] else rate
     return -total, terminated, info, running
 
 
@@ -87,8 +88,9 @@ def test_an_early_end_costs_more_than_finishing(references, mode):
                 if not terminated:
                     continue
                 early += 1
-                # Physics steps cut off; a diverged step's own errors are not counted, so it is charged too.
-                left = (u.n_physics - u._k + (u.frame_skip if info["diverged"] else 0)) * u.dt_physics
+                # Physics steps cut off: every step from the first whose errors do not count (u._k).
+                left = (u.n_physics - u._k) * u.dt_physics
+                assert u._k == info["stop_step"] + (0 if info["diverged"] else 1)
                 assert info["remaining_cost"] == pytest.approx(u.worst_cost_rate * left, rel=1e-6, abs=1e-9)
                 assert cost >= u.worst_episode_cost  # the penalty alone is the most a finished episode can cost
                 for name, ref in refs.items():

@@ -13,7 +13,10 @@ Absolute sums depend on the sample rate, which the paper does not state; the int
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
@@ -42,4 +45,78 @@ def error_summary(X_e: np.ndarray, F_e: np.ndarray, delta: np.ndarray, dt: float
         for i, name in enumerate(names):
             if mask[i]:
                 out[f"{label}_sum_{name}"] = float(np.abs(errs[:, i]).sum())
+    return out
+
+
+@dataclass(frozen=True)
+class SuccessCriteria:
+    """What counts as a successful episode, and the bands the violation metrics use.
+
+    * ``force_band``: the normal force is *in band* while ``|f_n - f_d| <= force_band * f_d`` (``f_d``:
+      the desired normal force at that physics step);
+    * ``overforce_margin``: the force *violates* while ``f_n > (1 + overforce_margin) f_d``;
+    * ``position_tolerance`` (m, and rad on rotation axes): the pose is *in tolerance* while
+      ``||S X_e|| <= position_tolerance``; the default is the robot's (``env.unwrapped.position_tolerance``);
+    * ``min_fraction``: an episode *succeeds* if it ran to its end (no protective stop) and each of the
+      contact fraction, the in-band fraction of the contact time and the in-tolerance fraction of the
+      time is at least ``min_fraction``.
+
+    Robotics benchmarks report the same kind of numbers beside their summed costs (a success rate and
+    force violations: Isaac Lab's FORGE, robosuite's wipe task).
+    """
+
+    force_band: float = 0.2
+    overforce_margin: float = 0.5
+    position_tolerance: float = 0.005
+    min_fraction: float = 0.9
+
+    @classmethod
+    def of(cls, overrides: Mapping[str, Any] | None, position_tolerance: float) -> SuccessCriteria:
+        """The robot's criteria (its ``position_tolerance``) with the ``success`` keyword's ``overrides``,
+        each checked: a ValueError names the bad key or value and what is allowed."""
+        if overrides is None:
+            overrides = {}
+        if not isinstance(overrides, Mapping):
+            raise ValueError(f"success={overrides!r} must be None or a dict with keys from {cls.keys()}")
+        bad = sorted(set(overrides) - set(cls.keys()), key=str)
+        if bad:
+            raise ValueError(f"success: unknown key(s) {bad}; allowed: {cls.keys()}")
+        values = {"position_tolerance": position_tolerance, **overrides}
+        for name, value in values.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or \
+                    not math.isfinite(value) or value <= 0:
+                raise ValueError(f"success: {name}={value!r} must be a finite number > 0")
+        if values.get("min_fraction", cls.min_fraction) > 1:
+            raise ValueError(f"success: min_fraction={values['min_fraction']!r} must be at most 1 (a fraction)")
+        return cls(**{k: float(v) for k, v in values.items()})
+
+    @classmethod
+    def keys(cls) -> list[str]:
+        return [f.name for f in fields(cls)]
+
+
+def contact_metrics(normal_force: np.ndarray, desired_normal: np.ndarray, pose_error: np.ndarray, dt: float,
+                    criteria: SuccessCriteria, stopped: bool) -> dict[str, float]:
+    """The metrics users of force-control benchmarks read, from per-physics-step series: the normal
+    force ``f_n``, the desired normal force ``f_d`` and the pose-error norm ``||S X_e||``.
+
+    ``max_normal_force`` (N, the peak), ``overforce_time`` (s above ``(1 + overforce_margin) f_d``),
+    ``force_in_band`` (fraction of the contact time within the band), ``position_in_tolerance``
+    (fraction of the time) and ``success`` (1.0 or 0.0; :class:`SuccessCriteria`)."""
+    fn = np.asarray(normal_force, dtype=float)
+    fd = np.asarray(desired_normal, dtype=float)
+    ep = np.asarray(pose_error, dtype=float)
+    contact = fn > 0.0
+    n, n_contact = fn.size, int(contact.sum())
+    in_band = contact & (np.abs(fn - fd) <= criteria.force_band * fd)
+    out = {
+        "max_normal_force": float(fn.max(initial=0.0)),
+        "overforce_time": float(np.count_nonzero(fn > (1.0 + criteria.overforce_margin) * fd) * dt),
+        "force_in_band": float(in_band.sum() / n_contact) if n_contact else 0.0,
+        "position_in_tolerance": float(np.count_nonzero(ep <= criteria.position_tolerance) / n) if n else 0.0,
+    }
+    need = criteria.min_fraction
+    ok = (not stopped and n > 0 and n_contact / n >= need and out["force_in_band"] >= need
+          and out["position_in_tolerance"] >= need)
+    out["success"] = float(ok)
     return out

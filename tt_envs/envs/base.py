@@ -38,7 +38,7 @@ from tt_envs.envs.records import Batch
 from tt_envs.envs.rendering import Rendering
 from tt_envs.envs.scenario_setup import ScenarioSetup
 from tt_envs.envs.sensing import Sensing
-from tt_envs.metrics import error_summary
+from tt_envs.metrics import SuccessCriteria, contact_metrics, error_summary, masked_norms
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane
 from tt_envs.tasks.trajectories import AxisTrajectory
@@ -57,7 +57,7 @@ OUT_INFO: tuple[tuple[str, str, bool], ...] = (
     ("in_contact", "in_contact", False), ("contact_fraction", "contact_fraction", False),
     ("max_normal_force", "max_normal_force", False), ("diverged", "diverged", False),
     ("force_limit_exceeded", "force_exceeded", False), ("penalty", "penalty", False),
-    ("remaining_cost", "remaining_cost", False),
+    ("remaining_cost", "remaining_cost", False), ("stop_step", "stop_step", False), ("stop_time", "stop_time", False),
 )
 
 
@@ -70,24 +70,52 @@ FORCE_LIMIT_FACTOR = 5.0
 #: The ``## Episode End`` section every robot shares (its docstring keeps the heading; the text goes in
 #: at class creation, as the shared keywords' rows do).
 EPISODE_END = """\
-Truncated at ``episode_length``. Terminated if the simulation diverges (MuJoCo's bad-qacc
-warning, a non-finite state, a joint faster than ``max_joint_speed`` or a pose error beyond
-``env.unwrapped.max_pose_error``): ``info["diverged"]`` is True, the step's errors are not counted
-and its reward is minus ``divergence_penalty`` minus the remaining charge. Also terminated when
-the contact normal force exceeds ``force_limit`` (default 5 x ``desired_force``): the step's
-reward minus ``safety_penalty`` and the remaining charge, ``info["force_limit_exceeded"]``.
+Truncated at ``episode_length``. Terminated by a protective stop, checked on every physics step
+(not at the agent step's end), so the same event ends the episode at the same physics step and
+costs the same whatever ``agent_dt`` is:
 
-Ending early never pays. The remaining charge is ``termination_cost_rate`` (default
-``env.unwrapped.worst_cost_rate``) times the episode time the end cut off (from the diverged
-step's start; after the over-force step). ``worst_cost_rate`` is the cost per second of the worst
-state a running episode can be in: ``position_weight * max_pose_error / position_scale +
-force_weight * 2 force_limit / force_scale``, where ``max_pose_error`` combines the workspace's
-diameter (``env.unwrapped.workspace_diameter``) with pi rad of rotation. Both penalties default
-to ``worst_cost_rate * episode_length`` (``env.unwrapped.worst_episode_cost``), the most a
+* the simulation diverges (MuJoCo's bad-qacc warning, a non-finite state, a joint faster than
+  ``max_joint_speed`` or a pose error beyond ``env.unwrapped.max_pose_error``): ``info["diverged"]``;
+  the diverged physics step's errors are not counted (the state it made is garbage) and the step's
+  reward also subtracts ``divergence_penalty``;
+* the contact normal force exceeds ``force_limit`` (default 5 x ``desired_force``):
+  ``info["force_limit_exceeded"]``; that physics step still runs and its errors count, and the
+  step's reward also subtracts ``safety_penalty``.
+
+The stop's physics step and time are ``info["stop_step"]`` and ``info["stop_time"]`` (-1 until a
+stop); the observation and ``info`` are those of the stop, and the agent step's errors count up to it.
+
+Ending early never pays. The remaining charge (``info["remaining_cost"]``) is
+``termination_cost_rate`` (default ``env.unwrapped.worst_cost_rate``) times the episode time the stop
+cut off, from the first physics step whose errors do not count. ``worst_cost_rate`` is the cost per
+second of the worst state a running episode can be in: ``position_weight * max_pose_error /
+position_scale + force_weight * 2 force_limit / force_scale``, where ``max_pose_error`` combines the
+workspace's diameter (``env.unwrapped.workspace_diameter``) with pi rad of rotation. Both penalties
+default to ``worst_cost_rate * episode_length`` (``env.unwrapped.worst_episode_cost``), the most a
 finished episode can cost, so every early end costs at least as much as any finished episode, and one
 that comes later costs less than one that comes sooner. ``termination_cost_rate=0,
 safety_penalty=100, divergence_penalty=100`` restores the charge before version 0.2 (the pose
 bound's divergence stays).
+"""
+#: The ``## Success`` section every robot shares, formatted with the robot's default SuccessCriteria.
+SUCCESS = """\
+At the episode's end ``episode_metrics`` also holds what force-control benchmarks report beside a
+summed cost, computed from the episode log over its physics steps (``tt_envs.metrics.contact_metrics``;
+``f_n`` the contact normal force, ``f_d`` the desired normal force at that step):
+
+| metric | meaning |
+|---|---|
+| max_normal_force | N, the peak ``f_n`` |
+| overforce_time | s with ``f_n > (1 + overforce_margin) f_d`` (margin {overforce_margin:g}) |
+| force_in_band | fraction of the contact time with ``abs(f_n - f_d) <= force_band f_d`` (band {force_band:g}) |
+| position_in_tolerance | fraction of the time with ``norm(S X_e) <= position_tolerance`` |
+| | ({position_tolerance:g} m, and rad on rotations) |
+| success | 1.0 if the episode ran to its end (no protective stop) and the contact fraction, |
+| | ``force_in_band`` and ``position_in_tolerance`` are each at least ``min_fraction`` ({min_fraction:g}); else 0.0 |
+| stop_step, stop_time | the protective stop's physics step and time (s); -1 if there was none |
+
+The ``success`` keyword overrides any of ``force_band``, ``overforce_margin``, ``position_tolerance``
+and ``min_fraction`` (``tt_envs.metrics.SuccessCriteria``; ``env.unwrapped.success_criteria``).
 """
 
 
@@ -200,6 +228,8 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         if self.force_limit <= f0:
             raise ValueError(f"force_limit={opts.force_limit!r} N must exceed the desired force {f0} N")
         self.gravity_compensation = bool(opts.gravity_compensation)
+        #: What counts as success, and the bands of the violation metrics (``episode_metrics``).
+        self.success_criteria = SuccessCriteria.of(opts.success, self.position_tolerance)
         # What an early end (force limit, divergence) costs: its penalty plus the time it cut off at a
         # rate (Episode End). The defaults make every early end cost more than any finished episode.
         #: The largest cost per second a running episode can accrue (see :meth:`_worst_cost_rate`).
@@ -224,6 +254,10 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         self.render_mode = opts.render_mode
         self._init_rendering(camera)
         self._init_step_state(batch, hooks)
+
+    #: Default ``success`` tolerance on the pose error ``||S X_e||`` (m, and rad on rotation axes;
+    #: :class:`~tt_envs.metrics.SuccessCriteria`): set by each robot to what its nominal task allows.
+    position_tolerance: float = 0.005
 
     #: Largest distance (m) between two points the tool can reach: bounds the translation error
     #: (set by each robot; see :meth:`_worst_cost_rate`).
@@ -310,6 +344,11 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         heading = "    ## Episode End\n"
         if heading in doc and "Ending early never pays" not in doc:
             doc = doc.replace(heading, heading + textwrap.indent(EPISODE_END, "    "), 1)
+        heading = "    ## Success\n"
+        if heading in doc and "| position_in_tolerance |" not in doc:
+            criteria = SuccessCriteria.of(None, cls.position_tolerance)
+            text = SUCCESS.format(**{k: getattr(criteria, k) for k in SuccessCriteria.keys()})
+            doc = doc.replace(heading, heading + textwrap.indent(text, "    "), 1)
         cls.__doc__ = doc
 
     @classmethod
@@ -466,6 +505,7 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         o.t[0] = d.time
         o.diverged[0] = o.force_exceeded[0] = False
         o.total_position[0] = o.total_force[0] = o.total_penalty[0] = o.total_remaining[0] = 0.0
+        o.stop_step[0] = o.stop_time[0] = -1.0  # no protective stop (yet); not NaN: info must compare equal
         if self._rec is None:
             self._build_step()
         self._refresh_task_state()
@@ -564,9 +604,14 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
                             self.delta, self.dt_physics, self.axis_names)
         fn = self._log["normal_force"][: self._k][sel]
         out["contact_fraction"] = float((fn > 0).mean()) if fn.size else 0.0
-        out["max_normal_force"] = float(fn.max(initial=0.0))
         out["diverged"] = float(self._diverged)
         out["force_limit_exceeded"] = float(self._force_exceeded)
+        f_des = masked_norms(self._log["f_des"][: self._k][sel], self.force_mask)
+        pose = masked_norms(self._log["X_e"][: self._k][sel], self.delta)
+        out.update(contact_metrics(fn, f_des, pose, self.dt_physics, self.success_criteria,
+                                   stopped=self._diverged or self._force_exceeded))
+        out["stop_step"] = float(self._out.stop_step[0])
+        out["stop_time"] = float(self._out.stop_time[0])
         # The reward's terms over the whole episode (not windowed): cost == -return exactly.
         o = self._out
         out["combined_error"] = -(float(o.total_position[0]) + float(o.total_force[0]))

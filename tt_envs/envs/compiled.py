@@ -45,7 +45,6 @@ from tt_envs.tasks.kernels import phase_angle
 
 #: ``act.mode`` of each ``action_mode`` keyword value.
 ACTION_MODE_IDS = {"gains": 0, "residual": 1, "torque": 2}
-_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
 
 class CompiledStep(NamedTuple):
@@ -139,35 +138,28 @@ def apply_action(act, law) -> None:
             act.tau_offset[i] = a[i] * act.scale[i]
 
 
+#: ``physics``'s stop codes: the normal force exceeded ``force_limit``, or the simulation diverged.
+STOP_FORCE, STOP_DIVERGED = 1, 2
+#: MuJoCo's bad-qacc warning (its counter in ``mjData.warning``): the step read it as divergence.
+BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
 @njit(inline="always")
-def finish_step(mj, cfg, out, log, task, k0: int, k1: int) -> None:
-    """Reward terms, peak normal force, contact fraction, divergence and force-limit checks over the
-    physics steps ``[k0, k1)`` just run, into ``out`` (same rules as the Python step)."""
+def finish_step(cfg, out, log, task, k0: int, stop: int) -> None:
+    """Reward terms, peak normal force and contact fraction over the physics steps ``[k0, out.k)`` that
+    count, and the charge of a protective stop (``stop``: ``physics``'s code), into ``out``."""
     n = task.delta.size
+    k1 = out.k[0]
     fn_max = 0.0
     n_contact = 0
+    e_pos = 0.0
+    e_force = 0.0
     for k in range(k0, k1):
         fn = log.normal_force[k]
         if fn > fn_max:
             fn_max = fn
         if fn > 0.0:
             n_contact += 1
-    diverged = mj.warnings[_BADQACC] > 0
-    vmax = 0.0
-    for j in range(mj.qpos.size):
-        if not math.isfinite(mj.qpos[j]):
-            diverged = True
-    for j in range(mj.qvel.size):
-        v = mj.qvel[j]
-        if not math.isfinite(v):
-            diverged = True
-        elif abs(v) > vmax:
-            vmax = abs(v)
-    if vmax > cfg.max_joint_speed:
-        diverged = True
-    e_pos = 0.0
-    e_force = 0.0
-    for k in range(k0, k1):
         sp = 0.0
         sf = 0.0
         for i in range(n):
@@ -175,27 +167,18 @@ def finish_step(mj, cfg, out, log, task, k0: int, k1: int) -> None:
             fe = log.F_e[k, i] * task.force_mask[i]
             sp += xe * xe
             sf += fe * fe
-        ep = math.sqrt(sp)
-        if ep > cfg.max_pose_error:  # out of the workspace: nothing the env models (NaN fails this: caught above)
-            diverged = True
-        e_pos += ep
+        e_pos += math.sqrt(sp)
         e_force += math.sqrt(sf)
-    r_pos = 0.0
-    r_force = 0.0
+    r_pos = -cfg.position_weight * cfg.dt * e_pos / cfg.position_scale
+    r_force = -cfg.force_weight * cfg.dt * e_force / cfg.force_scale
     penalty = 0.0
     remaining = 0.0
-    if diverged:
-        out.diverged[0] = True
-        penalty = cfg.divergence_penalty
-        # This step's own errors are not counted (the state is garbage): charge from its start.
-        remaining = cfg.termination_cost_rate * (cfg.n_physics - k0) * cfg.dt
-    else:
-        r_pos = -cfg.position_weight * cfg.dt * e_pos / cfg.position_scale
-        r_force = -cfg.force_weight * cfg.dt * e_force / cfg.force_scale
-        if fn_max > cfg.force_limit:
-            out.force_exceeded[0] = True
-            penalty = cfg.safety_penalty
-            remaining = cfg.termination_cost_rate * (cfg.n_physics - k1) * cfg.dt
+    if stop != 0:
+        out.diverged[0] = stop == STOP_DIVERGED
+        out.force_exceeded[0] = stop == STOP_FORCE
+        penalty = cfg.divergence_penalty if stop == STOP_DIVERGED else cfg.safety_penalty
+        # The time the stop cut off, from the first physics step whose errors do not count.
+        remaining = cfg.termination_cost_rate * (cfg.n_physics - k1) * cfg.dt
     out.reward[0] = r_pos + r_force - penalty - remaining
     out.reward_position[0] = r_pos
     out.reward_force[0] = r_force
@@ -209,7 +192,7 @@ def finish_step(mj, cfg, out, log, task, k0: int, k1: int) -> None:
     m = k1 - k0
     out.contact_fraction[0] = n_contact / m if m > 0 else 0.0
     out.in_contact[0] = m > 0 and n_contact == m
-    out.ended[0] = out.diverged[0] or out.force_exceeded[0] or k1 >= cfg.n_physics
+    out.ended[0] = stop != 0 or k1 >= cfg.n_physics
     kl = max(k1 - 1, 0)
     for i in range(n):
         out.x[i] = log.x[kl, i]

@@ -68,6 +68,9 @@ class SharedOptions:
                                                      "rate ``env.unwrapped.worst_cost_rate`` (see Episode End)")
     gravity_compensation: bool = _opt(True, '``"torque"`` mode: add the env\'s gravity torques ``g(q)`` to ``a * '
                                             'torque_limit`` (so ``a = 0`` holds the arm); ``False``: raw torques')
+    success: dict[str, float] | None = _opt(None, "overrides of the success criteria (``force_band``, "
+                                                  "``overforce_margin``, ``position_tolerance``, ``min_fraction``; "
+                                                  "see Success)")
     max_joint_speed: float = _opt(100.0, "rad/s (m/s) above which the simulation counts as diverged")
     render_mode: str | None = _opt(None, '``"human"`` or ``"rgb_array"``')
     adaptation_obs: bool = _opt(False, "add the ``adapt`` block (filtered force error and rate, tracking error, "

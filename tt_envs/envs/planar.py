@@ -137,10 +137,13 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     ``time``, ``x``, ``x_des``, ``f``, ``f_des`` (at the last physics step), ``selection`` (delta),
     ``gains``, ``reward_position``, ``reward_force``, ``in_contact``, ``contact_fraction``,
     ``diverged``; at the episode's end also ``episode_metrics`` (paper error functions).
-    Also ``max_normal_force`` (this step), ``force_limit_exceeded``, ``penalty``, ``remaining_cost``;
+    Also ``max_normal_force`` (this step), ``force_limit_exceeded``, ``penalty``, ``remaining_cost``,
+    ``stop_step`` and ``stop_time`` (the protective stop's physics step and time, -1 before one);
     ``scenario`` (the episode's scenario parameters) from ``reset`` and at the episode's end, where
-    ``episode_metrics`` also has ``combined_error``, ``penalty``, ``remaining_cost``, ``cost`` and
-    ``max_normal_force``.
+    ``episode_metrics`` also has ``combined_error``, ``penalty``, ``remaining_cost``, ``cost``,
+    ``max_normal_force`` and the benchmark metrics and success flag (Success).
+
+    ## Success
 
     ## Randomisation
     ``randomize=True`` draws a scenario per ``reset`` from ``self.np_random``, uniformly in the
@@ -180,6 +183,9 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     axis_names = ("x", "y", "theta")
     #: Twice the arm's reach (its link lengths, 1.25 m): bounds the translation error (the worst-case cost rate).
     workspace_diameter = 2.0 * sum(PlanarArm.lengths)
+    #: Success tolerance on ||S X_e|| (m, rad): paper TT and HC keep 90 % of the nominal episode within
+    #: 0.3 mm and 0.5 mm; 5 mm leaves room for the randomised scenarios.
+    position_tolerance = 0.005
     marker_offset = np.array([0.0, 0.0, 0.1])  # above the arm and the wall for the top-down camera
 
     def __init__(

@@ -200,10 +200,13 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     ``time``, ``x``, ``x_des``, ``f``, ``f_des`` (at the last physics step), ``selection`` (delta),
     ``gains``, ``reward_position``, ``reward_force``, ``in_contact``, ``contact_fraction``,
     ``diverged``; at the episode's end also ``episode_metrics`` (paper error functions).
-    Also ``max_normal_force`` (this step), ``force_limit_exceeded``, ``penalty``, ``remaining_cost``;
+    Also ``max_normal_force`` (this step), ``force_limit_exceeded``, ``penalty``, ``remaining_cost``,
+    ``stop_step`` and ``stop_time`` (the protective stop's physics step and time, -1 before one);
     ``scenario`` (the episode's scenario parameters) from ``reset`` and at the episode's end, where
-    ``episode_metrics`` also has ``combined_error``, ``penalty``, ``remaining_cost``, ``cost`` and
-    ``max_normal_force``.
+    ``episode_metrics`` also has ``combined_error``, ``penalty``, ``remaining_cost``, ``cost``,
+    ``max_normal_force`` and the benchmark metrics and success flag (Success).
+
+    ## Success
 
     ## Randomisation
     ``randomize=True`` draws a scenario per ``reset`` from ``self.np_random``, uniformly in the
@@ -231,6 +234,9 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     #: Twice the reach from joint 1's axis to the tool along the links (Table 4: 10 + 17 + 17 + 5 in =
     #: 1.245 m): bounds the translation error (the worst-case cost rate).
     workspace_diameter = 2.0 * 0.0254 * (10 + 17 + 17 + 5)
+    #: Success tolerance on ||S X_e|| (m, rad): paper TT keeps 90 % of the nominal episode within 1.6 mm,
+    #: HC within 0.1 mm; 5 mm leaves room for the randomised scenarios.
+    position_tolerance = 0.005
 
     def __init__(
         self,

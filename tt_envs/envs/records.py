@@ -160,6 +160,8 @@ class StepOutput(NamedTuple):
     total_position: Array
     total_force: Array
     total_penalty: Array
+    stop_step: Array
+    stop_time: Array
     x: Array
     x_des: Array
     f: Array
@@ -171,7 +173,8 @@ class StepOutput(NamedTuple):
 OUT_FLOATS: tuple[tuple[str, int | str], ...] = (
     ("reward", 1), ("t", 1), ("reward_position", 1), ("reward_force", 1), ("penalty", 1), ("remaining_cost", 1),
     ("total_remaining", 1), ("max_normal_force", 1), ("contact_fraction", 1), ("total_position", 1),
-    ("total_force", 1), ("total_penalty", 1), ("x", "n"), ("x_des", "n"), ("f", "n"), ("f_des", "n"),
+    ("total_force", 1), ("total_penalty", 1), ("stop_step", 1), ("stop_time", 1), ("x", "n"), ("x_des", "n"),
+    ("f", "n"), ("f_des", "n"),
 )
 #: StepOutput's bool fields, in the order they lie in one row (``out.flags``).
 OUT_FLAGS: tuple[str, ...] = ("in_contact", "diverged", "force_exceeded", "ended")

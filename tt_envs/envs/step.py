@@ -10,7 +10,7 @@ hook names are placeholders.
 import math
 
 from tt_envs.envs.adapt import adapt_push, adapt_update
-from tt_envs.envs.compiled import _observe, apply_action, finish_step
+from tt_envs.envs.compiled import BADQACC, STOP_DIVERGED, STOP_FORCE, _observe, apply_action, finish_step
 from tt_envs.envs.mjc import mj_apply_ft, mj_step1, mj_step2
 from tt_envs.envs.sync import ASLEEP, STOPPED, claim, enter, leave, publish, wait_for_work, wait_idle
 from tt_envs.jit import njit
@@ -28,10 +28,19 @@ sense = pose_error = task_wrench = law_kernel = None
 
 
 @njit(inline="always")
-def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: int) -> None:
+def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: int) -> int:
+    """Physics steps ``k0`` up to ``k1``, or up to the protective stop: 0 (no stop), STOP_FORCE or
+    STOP_DIVERGED. A real arm's stop acts within a control cycle, so the checks run on every physics
+    step and the same event ends the episode at the same physics step whatever ``agent_dt`` is.
+
+    ``out.k`` ends as the count of physics steps whose errors count: after an over-force step that step
+    is counted (its force was measured; its torques were applied); a diverged step is not (the state it
+    produced is garbage). ``out.stop_step`` / ``out.stop_time`` name the step that stopped."""
     # Every array the loop touches is bound once here: reading a record's field inside the loop
     # would take (and drop) a reference to it on every physics step.
     dt = cfg.dt
+    f_limit, v_limit, e_limit = cfg.force_limit, cfg.max_joint_speed, cfg.max_pose_error
+    qpos, qvel, warning = mj.qpos, mj.qvel, mj.warnings
     delta, force_mask, F_d = task.delta, task.force_mask, task.F_d
     x, v, J, g, tool_pos, tool_vel = st.x, st.v, st.J, st.g, st.tool_pos, st.tool_vel
     x_d, v_d, X_e, V_e, F, F_e = st.x_d, st.v_d, st.X_e, st.V_e, st.F, st.F_e
@@ -46,7 +55,7 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
     tool_body, dist_body = mj.tool_body, mj.dist_body
     log_t, log_x, log_xd, log_f, log_fd = log.t, log.x, log.x_des, log.f, log.f_des
     log_Xe, log_Fe, log_tau, log_fn, log_depth = log.X_e, log.F_e, log.tau, log.normal_force, log.depth
-    out_k, out_t = out.k, out.t
+    out_k, out_t, stop_step, stop_time = out.k, out.t, out.stop_step, out.stop_time
     terrain, terrain_geom, series, contact_now = task.terrain, task.terrain_geom, task.series, task.contact_now
     force_dir, dist_dir, command = task.force_dir, task.dist_dir, task.command
     terrain_on, series_on = task.family_on[0], task.family_on[1]
@@ -56,6 +65,7 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
     t = out_t[0]
     # A zero-amplitude disturbance adds exactly zero force: skip its mj_applyFT (the result is the same).
     dist_on = dist_params[0] != 0.0 or series_on
+    stop = 0
     for k in range(k0, k1):
         mj_step1(mj)
         if series_on:
@@ -66,9 +76,15 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
         sense(rob, mj, st, k)
         axis_trajectory(traj_kind, traj_params, traj_base, traj_axis, t, x_d, v_d)
         pose_error(rob, x_d, x, X_e)
+        e2 = 0.0
         for i in range(n):
             X_e[i] *= delta[i]
             V_e[i] = (v_d[i] - v[i]) * delta[i]
+            e2 += X_e[i] * X_e[i]
+        if math.sqrt(e2) > e_limit:  # out of the workspace: nothing the env models
+            stop = STOP_DIVERGED
+            out_k[0], stop_step[0], stop_time[0] = k, k, t
+            break
         depth, rate = surface_query(surf_kind, surf_params, tool_pos, tool_vel, nrm)
         if terrain_on:
             depth, rate = terrain_contact(terrain_geom, terrain, tool_pos, tool_vel, depth, nrm, contact_params,
@@ -77,6 +93,8 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
         for i in range(3):
             v_t[i] = tool_vel[i] - nrm[i] * vn
         fn = contact_force(contact_now if terrain_on else contact_params, depth, rate, nrm, v_t, f_world)
+        if fn > f_limit:
+            stop = STOP_FORCE  # this step still runs: its torques are applied, its errors counted
         task_wrench(rob, f_world, F)
         for i in range(n):
             F_e[i] = (F_d[i] - F[i]) * force_mask[i]
@@ -123,9 +141,27 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
         log_fn[k] = fn
         log_depth[k] = depth
         mj_step2(mj)
+        bad = warning[BADQACC] > 0
+        for j in range(qpos.size):
+            if not math.isfinite(qpos[j]):
+                bad = True
+        for j in range(qvel.size):
+            if not abs(qvel[j]) <= v_limit:  # NaN fails this too
+                bad = True
+        if bad:
+            stop = STOP_DIVERGED  # overrides an over-force step: its result is garbage either way
+        if stop != 0:
+            stop_step[0], stop_time[0] = k, t
+            if stop == STOP_FORCE:
+                out_k[0] = k + 1
+                t += dt
+            else:
+                out_k[0] = k
+            break
         t += dt  # mirrors MuJoCo's d->time += m->opt.timestep
         out_k[0] = k + 1
     out_t[0] = t
+    return stop
 
 @njit(cache=True)
 def agent_step(rec, action) -> bool:
@@ -143,10 +179,10 @@ def agent_step(rec, action) -> bool:
     apply_action(act, law)
     k0 = out.k[0]
     k1 = min(k0 + cfg.frame_skip, cfg.n_physics)
-    physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0, k1)
+    stop = physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0, k1)
     if ad.on:
         adapt_push(ad.state, ad.hist)
-    finish_step(mj, cfg, out, log, task, k0, k1)
+    finish_step(cfg, out, log, task, k0, stop)
     _observe(mj, st, task, act, out, log, cfg, ad)
     return True
 

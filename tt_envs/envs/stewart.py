@@ -232,10 +232,13 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     ``[steady_from, episode end]`` (``steady_force_mean``, ``steady_force_rms_error``,
     ``steady_x_rms_error``, ``steady_x_max_error``) and, with FK, ``fk_iterations_mean``,
     ``fk_iterations_max``, ``fk_residual_max``.
-    Also ``max_normal_force`` (this step), ``force_limit_exceeded``, ``penalty``, ``remaining_cost``;
+    Also ``max_normal_force`` (this step), ``force_limit_exceeded``, ``penalty``, ``remaining_cost``,
+    ``stop_step`` and ``stop_time`` (the protective stop's physics step and time, -1 before one);
     ``scenario`` (the episode's scenario parameters) from ``reset`` and at the episode's end, where
-    ``episode_metrics`` also has ``combined_error``, ``penalty``, ``remaining_cost``, ``cost`` and
-    ``max_normal_force``.
+    ``episode_metrics`` also has ``combined_error``, ``penalty``, ``remaining_cost``, ``cost``,
+    ``max_normal_force`` and the benchmark metrics and success flag (Success).
+
+    ## Success
 
     ## Randomisation
     ``randomize=True`` draws a scenario per ``reset`` from ``self.np_random``, uniformly in the
@@ -269,6 +272,9 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     #: The base circle's diameter (the legs' base joints lie 1 m from the centre, the platform works above
     #: that circle): bounds the translation error (the worst-case cost rate).
     workspace_diameter = 2.0
+    #: Success tolerance on ||S X_e|| (m and rad together: x, y and the three rotations): HC keeps 90 %
+    #: of the nominal episode within 0.022, paper TT within 0.13 (the paper's Table 8: HC tracks better).
+    position_tolerance = 0.05
     shared_defaults = {"episode_length": 12.0}
     max_physics_dt = (0.002, "too coarse for the closed-chain constraints (solref 4 ms needs at least 2 steps)")
     # The camera looks down on the plane: draw the markers just above it and the force as the push

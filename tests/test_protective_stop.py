@@ -1,0 +1,202 @@
+"""The protective stop acts at the physics step: the same over-force or diverging run ends on the same
+physics step and costs the same whatever ``agent_dt`` is, in both inner loops and in the batched vector
+env; and the benchmark metrics (``episode_metrics``: over-force time, force band, pose tolerance,
+success) agree with an independent computation from the episode log."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import tt_envs
+from tt_envs.metrics import SuccessCriteria
+from tt_envs.registry import ROBOTS
+
+gym.register_envs(tt_envs)
+
+EPISODE = 1.5  # s: every run below stops well before it
+AGENT_DTS = (0.001, 0.02, 1.0, EPISODE)  # physics_dt, the default, a long step, one decision per episode
+
+#: Per robot and kind, (keywords, constant action value) of a run that stops. Over-force: the paper's
+#: gains and a limit of 10.5 N, which the contact transient crosses (planar 8 ms, PUMA 9 ms, platform
+#: 45 ms: inside an agent step at 20 ms, not at its end). A later over-force: the PUMA driven by a
+#: constant torque (0.3 of each motor's limit) into the wall, which it hits at 1.39 s above 50 N.
+#: Diverging: full torques fling each robot past ``max_joint_speed``: the planar arm's raw torques at
+#: 15 ms, the platform's legs pulling in at 32 ms, the PUMA's raw torques (which reach the wall before
+#: 100 rad/s) past 5 rad/s at 34 ms.
+RUNS = {
+    ("planar", "over-force"): ({"force_limit": 10.5}, 0.0),
+    ("puma", "over-force"): ({"force_limit": 10.5}, 0.0),
+    ("stewart", "over-force"): ({"force_limit": 10.5}, 0.0),
+    ("puma", "over-force later"): ({"action_mode": "torque"}, 0.3),
+    ("planar", "diverging"): ({"action_mode": "torque", "gravity_compensation": False}, 1.0),
+    ("puma", "diverging"): ({"action_mode": "torque", "gravity_compensation": False, "max_joint_speed": 5.0}, 1.0),
+    ("stewart", "diverging"): ({"action_mode": "torque"}, -1.0),
+}
+ENV_ID = {r.name: r.env_id for r in ROBOTS}
+
+
+def _single(env_id: str, kw: dict, value: float, agent_dt: float, loop: str) -> dict:
+    env = gym.make(env_id, episode_length=EPISODE, agent_dt=agent_dt, inner_loop=loop, **kw)
+    env.reset(seed=3)
+    action = np.full(env.action_space.shape, value)
+    total = 0.0
+    while True:
+        _, r, terminated, truncated, info = env.step(action)
+        total += r
+        if terminated or truncated:
+            break
+    m = info["episode_metrics"]
+    u = env.unwrapped
+    out = {"terminated": terminated, "diverged": info["diverged"], "force": info["force_limit_exceeded"],
+           "stop_step": info["stop_step"], "stop_time": info["stop_time"], "cost": -total,
+           "metrics_cost": m["cost"], "k": u._k, "log": u.episode_log(), "metrics": m, "env": u}
+    env.close()
+    return out
+
+
+def _vector(env_id: str, kw: dict, value: float, agent_dt: float) -> dict:
+    """Two envs of one batch on two threads, both running the same run; env 1's outcome."""
+    vec = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", num_threads=2,
+                       episode_length=EPISODE, agent_dt=agent_dt, **kw)
+    vec.reset(seed=[3, 3])
+    actions = np.full((2, *vec.single_action_space.shape), value)
+    total = np.zeros(2)
+    while True:
+        _, r, terminated, truncated, infos = vec.step(actions)
+        total += r
+        if terminated[1] or truncated[1]:
+            break
+    out = {"terminated": bool(terminated[1]), "diverged": bool(infos["diverged"][1]),
+           "force": bool(infos["force_limit_exceeded"][1]), "stop_step": float(infos["stop_step"][1]),
+           "stop_time": float(infos["stop_time"][1]), "cost": -float(total[1]),
+           "metrics_cost": float(infos["episode_metrics"]["cost"][1]), "k": int(vec.envs[1]._k)}
+    assert total[0] == total[1]  # the two rows of the batch ran the same episode
+    vec.close()
+    return out
+
+
+@pytest.mark.parametrize(("robot", "kind"), list(RUNS))
+def test_a_stop_ends_at_the_same_physics_step_and_cost_at_every_agent_dt(robot, kind):
+    kw, value = RUNS[(robot, kind)]
+    env_id = ENV_ID[robot]
+    runs = {}
+    for dt in AGENT_DTS:
+        for loop in ("compiled", "python"):
+            runs[(dt, loop)] = _single(env_id, kw, value, dt, loop)
+        runs[(dt, "vector")] = _vector(env_id, kw, value, dt)
+    ref = runs[(0.001, "compiled")]
+    assert ref["terminated"] and ref["stop_step"] >= 0
+    assert ref["diverged"] if kind == "diverging" else ref["force"]
+    # The over-force runs stop inside an agent step of 20 ms (not at its end), the later one after 1 s.
+    if kind.startswith("over-force"):
+        assert (ref["stop_step"] + 1) % 20 != 0
+    if kind == "over-force later":
+        assert ref["stop_time"] > 1.0
+    u = ref["env"]
+    for where, r in runs.items():
+        assert r["terminated"], where
+        assert (r["diverged"], r["force"]) == (ref["diverged"], ref["force"]), where
+        assert r["stop_step"] == ref["stop_step"], where
+        assert r["stop_time"] == pytest.approx(ref["stop_time"], abs=1e-12), where
+        assert r["k"] == ref["k"], where
+        assert r["cost"] == pytest.approx(ref["cost"], rel=1e-9), where
+        assert r["metrics_cost"] == pytest.approx(r["cost"], rel=1e-12), where  # return = -cost
+    # The errors count up to the stop and the charge runs from there: cost = the log's weighted error
+    # integral + the penalty + the rate times the time cut off.
+    log = ref["log"]
+    assert len(log["t"]) == ref["k"] == ref["stop_step"] + (0 if ref["diverged"] else 1)
+    err = sum(u.position_weight * math.sqrt(sum((xe * d) ** 2 for xe, d in zip(row, u.delta, strict=True)))
+              / u.position_scale for row in log["X_e"]) + \
+        sum(u.force_weight * math.sqrt(sum((fe * m) ** 2 for fe, m in zip(row, u.force_mask, strict=True)))
+            / u.force_scale for row in log["F_e"])
+    penalty = u.divergence_penalty if ref["diverged"] else u.safety_penalty
+    expected = err * u.dt_physics + penalty + u.termination_cost_rate * (u.n_physics - ref["k"]) * u.dt_physics
+    assert ref["cost"] == pytest.approx(expected, rel=1e-9)
+    if ref["force"]:  # the stop's step is the first whose normal force exceeds the limit
+        fn = log["normal_force"]
+        assert fn[-1] > u.force_limit and (fn[:-1] <= u.force_limit).all()
+        assert ref["stop_time"] == pytest.approx(log["t"][-1], abs=1e-12)
+
+
+def _independent_metrics(log: dict, u, criteria: SuccessCriteria, stopped: bool) -> dict:
+    """The benchmark metrics from the log, step by step in plain Python."""
+    n = len(log["t"])
+    contact = in_band = in_tol = over = 0
+    peak = 0.0
+    for k in range(n):
+        fn = float(log["normal_force"][k])
+        fd = math.sqrt(sum((f * m) ** 2 for f, m in zip(log["f_des"][k], u.force_mask, strict=True)))
+        pe = math.sqrt(sum((x * d) ** 2 for x, d in zip(log["X_e"][k], u.delta, strict=True)))
+        peak = max(peak, fn)
+        if fn > 0:
+            contact += 1
+            in_band += abs(fn - fd) <= criteria.force_band * fd
+        over += fn > (1 + criteria.overforce_margin) * fd
+        in_tol += pe <= criteria.position_tolerance
+    band = in_band / contact if contact else 0.0
+    tol = in_tol / n if n else 0.0
+    success = (not stopped and n > 0 and contact / n >= criteria.min_fraction and band >= criteria.min_fraction
+               and tol >= criteria.min_fraction)
+    return {"max_normal_force": peak, "overforce_time": over * u.dt_physics, "force_in_band": band,
+            "position_in_tolerance": tol, "success": float(success)}
+
+
+METRIC_RUNS = [
+    ("planar", {"controller": "target_tracking"}, 0.0),   # succeeds
+    ("puma", {"controller": "hybrid"}, 0.0),              # succeeds
+    ("stewart", {"controller": "target_tracking"}, 0.0),  # fails: its pose error is above the tolerance
+    ("stewart", {"controller": "hybrid"}, 0.0),           # succeeds
+    ("puma", {"randomize": "surface_edges"}, 0.0),        # a harder scenario
+    ("planar", {"action_mode": "torque"}, 0.0),           # holds the arm: no contact force
+    ("puma", {"force_limit": 10.5}, 0.0),                 # stopped
+]
+
+
+@pytest.mark.parametrize(("robot", "kw", "value"), METRIC_RUNS)
+def test_benchmark_metrics_match_an_independent_computation(robot, kw, value):
+    env = gym.make(ENV_ID[robot], episode_length=3.0, **kw)
+    env.reset(seed=5)
+    while True:
+        _, _, terminated, truncated, info = env.step(np.full(env.action_space.shape, value))
+        if terminated or truncated:
+            break
+    u = env.unwrapped
+    m = info["episode_metrics"]
+    expected = _independent_metrics(u.episode_log(), u, u.success_criteria, stopped=terminated)
+    for key, value in expected.items():
+        assert m[key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
+    assert m["stop_step"] == info["stop_step"] and m["stop_time"] == info["stop_time"]
+    assert (m["stop_step"] >= 0) == terminated
+    # A window of the episode computes them over its own steps.
+    half = u.episode_metrics(t_to=1.0)
+    log = {k: v[u.episode_log()["t"] <= 1.0 + 1e-12] for k, v in u.episode_log().items()}
+    for key, value in _independent_metrics(log, u, u.success_criteria, stopped=terminated).items():
+        assert half[key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
+
+
+def test_success_reads_the_robots_tolerance_and_the_keyword():
+    env = gym.make("TargetTrack-Stewart-v0", controller="target_tracking", episode_length=3.0)
+    assert env.unwrapped.success_criteria.position_tolerance == env.unwrapped.position_tolerance == 0.05
+    loose = gym.make("TargetTrack-Stewart-v0", controller="target_tracking", episode_length=3.0,
+                     success={"position_tolerance": 1.0, "min_fraction": 0.5})
+    results = []
+    for e in (env, loose):
+        e.reset(seed=0)
+        while True:
+            _, _, terminated, truncated, info = e.step(np.zeros(e.action_space.shape))
+            if terminated or truncated:
+                break
+        results.append(info["episode_metrics"])
+    assert results[0]["success"] == 0.0 and results[1]["success"] == 1.0
+    assert results[1]["position_in_tolerance"] == 1.0 > results[0]["position_in_tolerance"]
+
+
+@pytest.mark.parametrize("bad", [{"force_bnd": 0.1}, {"force_band": -0.1}, {"min_fraction": 1.5},
+                                 {"position_tolerance": math.inf}, {"overforce_margin": True}, [0.1], "strict"])
+def test_bad_success_criteria_are_refused_naming_them(bad):
+    with pytest.raises(ValueError, match="success"):
+        gym.make("TargetTrack-PUMA-v0", success=bad)
