@@ -77,10 +77,11 @@ def markdown(suite_name: str, rows: Sequence[dict[str, Any]], ratios: Sequence[d
              "Error functions as in the paper: `force_sum` = `E_F = sum_k ||(I-S) F_e||`, `position_sum` = "
              "`E_X = sum_k ||S X_e||` over the episode at the 1 kHz control rate (N, m and rad); `_x`, `_y` ... "
              "suffixes are per-axis sums. The paper's sample rate is unknown, so compare ratios and orderings; "
-             "the integrals are rate-independent. The benchmark columns (the env pages' *Success*): peak normal "
-             "force, time above 1.5 x the desired force, the fractions of the contact time with the force within "
-             "20 % of the desired and of the time with the pose error within the robot's tolerance, and success "
-             "(no protective stop, contact and both fractions >= 0.9).", ""]
+             "the integrals are rate-independent. The benchmark columns, with each env's success criteria (the env "
+             "pages' *Success*; by default): peak normal force, time above 1.5 x the desired force, the fractions "
+             "of the contact time with the force within 20 % of the desired and of the time with the pose error "
+             "within the robot's tolerance, and success (no protective stop, contact and both fractions >= 0.9; "
+             "`nan`: a case with no force axis).", ""]
     head = ["case", "controller", "source"]
     for k in keys:
         head += [f"{k} ours", f"{k} paper"]
@@ -156,7 +157,8 @@ def heldout_markdown(results: dict[str, Any]) -> str:
              "step); **success rate**, **over-force** (s above 1.5 x the desired force), **peak F** (the largest "
              "normal force of any episode), **F in band** (fraction of the contact time within 20 % of the desired "
              "force) and **X in tol.** (fraction of the time within the robot's pose tolerance): the env pages' "
-             "*Success*; std is over scenarios (ddof 0); ratios are of means, against `paper_tt`.", "",
+             "*Success*, with their default criteria unless the env keywords above set `success`; std is over "
+             "scenarios (ddof 0); ratios are of means, against `paper_tt`.", "",
              "## Summary", "", heldout_summary_table(results)]
     lines += ["## Methods", ""]
     for name, m in results["methods"].items():

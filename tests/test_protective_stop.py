@@ -37,6 +37,10 @@ RUNS = {
     ("stewart", "diverging"): ({"action_mode": "torque"}, -1.0),
 }
 ENV_ID = {r.name: r.env_id for r in ROBOTS}
+#: The step ``info`` entries of the stop compared between the loops and the vector env, bit for bit.
+STOP_INFO = ("x", "x_des", "f", "f_des", "reward_position", "reward_force", "in_contact", "contact_fraction",
+             "max_normal_force", "diverged", "force_limit_exceeded", "penalty", "remaining_cost", "stop_step",
+             "stop_time")
 
 
 def _single(env_id: str, kw: dict, value: float, agent_dt: float, loop: str) -> dict:
@@ -45,7 +49,7 @@ def _single(env_id: str, kw: dict, value: float, agent_dt: float, loop: str) -> 
     action = np.full(env.action_space.shape, value)
     total = 0.0
     while True:
-        _, r, terminated, truncated, info = env.step(action)
+        obs, r, terminated, truncated, info = env.step(action)
         total += r
         if terminated or truncated:
             break
@@ -53,7 +57,8 @@ def _single(env_id: str, kw: dict, value: float, agent_dt: float, loop: str) -> 
     u = env.unwrapped
     out = {"terminated": terminated, "diverged": info["diverged"], "force": info["force_limit_exceeded"],
            "stop_step": info["stop_step"], "stop_time": info["stop_time"], "cost": -total,
-           "metrics_cost": m["cost"], "k": u._k, "log": u.episode_log(), "metrics": m, "env": u}
+           "metrics_cost": m["cost"], "k": u._k, "log": u.episode_log(), "metrics": m, "env": u, "obs": obs,
+           "info": {k: v for k, v in info.items() if k in STOP_INFO}}
     env.close()
     return out
 
@@ -66,11 +71,11 @@ def _vector(env_id: str, kw: dict, value: float, agent_dt: float) -> dict:
     actions = np.full((2, *vec.single_action_space.shape), value)
     total = np.zeros(2)
     while True:
-        _, r, terminated, truncated, infos = vec.step(actions)
+        obs, r, terminated, truncated, infos = vec.step(actions)
         total += r
         if terminated[1] or truncated[1]:
             break
-    out = {"terminated": bool(terminated[1]), "diverged": bool(infos["diverged"][1]),
+    out = {"obs": obs[1], "info": {k: infos[k][1] for k in STOP_INFO},"terminated": bool(terminated[1]), "diverged": bool(infos["diverged"][1]),
            "force": bool(infos["force_limit_exceeded"][1]), "stop_step": float(infos["stop_step"][1]),
            "stop_time": float(infos["stop_time"][1]), "cost": -float(total[1]),
            "metrics_cost": float(infos["episode_metrics"]["cost"][1]), "k": int(vec.envs[1]._k)}
@@ -105,6 +110,12 @@ def test_a_stop_ends_at_the_same_physics_step_and_cost_at_every_agent_dt(robot, 
         assert r["k"] == ref["k"], where
         assert r["cost"] == pytest.approx(ref["cost"], rel=1e-9), where
         assert r["metrics_cost"] == pytest.approx(r["cost"], rel=1e-12), where  # return = -cost
+        # At one agent_dt the loops and the vector env are the same computation: the stop's observation
+        # and info agree bit for bit.
+        same = runs[(where[0], "compiled")]
+        np.testing.assert_array_equal(r["obs"], same["obs"], err_msg=str(where))
+        for key in STOP_INFO:
+            np.testing.assert_array_equal(r["info"][key], same["info"][key], err_msg=f"{where} {key}")
     # The errors count up to the stop and the charge runs from there: cost = the log's weighted error
     # integral + the penalty + the rate times the time cut off.
     log = ref["log"]
@@ -123,8 +134,10 @@ def test_a_stop_ends_at_the_same_physics_step_and_cost_at_every_agent_dt(robot, 
 
 
 def _independent_metrics(log: dict, u, criteria: SuccessCriteria, stopped: bool) -> dict:
-    """The benchmark metrics from the log, step by step in plain Python."""
+    """The benchmark metrics from the log, step by step in plain Python (``f_d``: the desired force the
+    law holds, the env's F_d in its force axes)."""
     n = len(log["t"])
+    force_task = any(m > 0 for m in u.force_mask)
     contact = in_band = in_tol = over = 0
     peak = 0.0
     for k in range(n):
@@ -139,8 +152,11 @@ def _independent_metrics(log: dict, u, criteria: SuccessCriteria, stopped: bool)
         in_tol += pe <= criteria.position_tolerance
     band = in_band / contact if contact else 0.0
     tol = in_tol / n if n else 0.0
-    success = (not stopped and n > 0 and contact / n >= criteria.min_fraction and band >= criteria.min_fraction
-               and tol >= criteria.min_fraction)
+    success = not stopped and n > 0 and tol >= criteria.min_fraction
+    if not force_task:
+        return {"max_normal_force": peak, "overforce_time": math.nan, "force_in_band": math.nan,
+                "position_in_tolerance": tol, "success": float(success)}
+    success = success and contact / n >= criteria.min_fraction and band >= criteria.min_fraction
     return {"max_normal_force": peak, "overforce_time": over * u.dt_physics, "force_in_band": band,
             "position_in_tolerance": tol, "success": float(success)}
 
@@ -153,6 +169,9 @@ METRIC_RUNS = [
     ("puma", {"randomize": "surface_edges"}, 0.0),        # a harder scenario
     ("planar", {"action_mode": "torque"}, 0.0),           # holds the arm: no contact force
     ("puma", {"force_limit": 10.5}, 0.0),                 # stopped
+    ("puma", {"action_mode": "torque"}, 0.3),             # stopped at 1.39 s, after the 1 s window below
+    ("planar", {"controller": "position"}, 0.0),          # no force axis: no force metrics
+    ("puma", {"controller": "position"}, 0.0),
 ]
 
 
@@ -168,14 +187,15 @@ def test_benchmark_metrics_match_an_independent_computation(robot, kw, value):
     m = info["episode_metrics"]
     expected = _independent_metrics(u.episode_log(), u, u.success_criteria, stopped=terminated)
     for key, value in expected.items():
-        assert m[key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
+        assert m[key] == pytest.approx(value, rel=1e-12, abs=1e-12, nan_ok=True), key
     assert m["stop_step"] == info["stop_step"] and m["stop_time"] == info["stop_time"]
     assert (m["stop_step"] >= 0) == terminated
-    # A window of the episode computes them over its own steps.
+    # A window of the episode computes them over its own steps; a stop after the window does not count.
     half = u.episode_metrics(t_to=1.0)
     log = {k: v[u.episode_log()["t"] <= 1.0 + 1e-12] for k, v in u.episode_log().items()}
-    for key, value in _independent_metrics(log, u, u.success_criteria, stopped=terminated).items():
-        assert half[key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
+    stopped = terminated and info["stop_time"] <= 1.0
+    for key, value in _independent_metrics(log, u, u.success_criteria, stopped=stopped).items():
+        assert half[key] == pytest.approx(value, rel=1e-12, abs=1e-12, nan_ok=True), key
 
 
 def test_success_reads_the_robots_tolerance_and_the_keyword():
@@ -200,3 +220,43 @@ def test_success_reads_the_robots_tolerance_and_the_keyword():
 def test_bad_success_criteria_are_refused_naming_them(bad):
     with pytest.raises(ValueError, match="success"):
         gym.make("TargetTrack-PUMA-v0", success=bad)
+
+
+def test_a_stop_on_the_first_physics_step_counts_nothing():
+    """The platform's legs pulled in at full force pass 1 m/s within the first physics step."""
+    env = gym.make("TargetTrack-Stewart-v0", action_mode="torque", max_joint_speed=1.0)
+    env.reset(seed=0)
+    _, r, terminated, truncated, info = env.step(-np.ones(env.action_space.shape))
+    u = env.unwrapped
+    assert terminated and not truncated and info["diverged"] and info["stop_step"] == 0 == u._k
+    assert info["stop_time"] == 0.0 and len(u.episode_log()["t"]) == 0
+    assert info["reward_position"] == info["reward_force"] == 0.0
+    assert -r == pytest.approx(u.divergence_penalty + u.termination_cost_rate * u.episode_length, rel=1e-12)
+    m = info["episode_metrics"]
+    assert m["cost"] == -r and m["success"] == 0.0 and m["max_normal_force"] == 0.0
+
+
+def test_a_force_stop_on_the_last_physics_step_terminates_with_nothing_left_to_charge():
+    """The PUMA under a constant torque passes the force limit on physics step 1388; with the episode
+    1389 steps long that is its last one: terminated, not truncated, and no time cut off."""
+    env = gym.make("TargetTrack-PUMA-v0", action_mode="torque", episode_length=1.389, agent_dt=0.1)
+    env.reset(seed=3)
+    while True:
+        _, r, terminated, truncated, info = env.step(np.full(env.action_space.shape, 0.3))
+        if terminated or truncated:
+            break
+    u = env.unwrapped
+    assert u.n_physics == 1389 and info["stop_step"] == 1388 and u._k == u.n_physics
+    assert terminated and not truncated and info["force_limit_exceeded"]
+    assert info["remaining_cost"] == 0.0 and info["penalty"] == u.safety_penalty
+
+
+def test_a_zero_overforce_margin_is_allowed():
+    env = gym.make("TargetTrack-PUMA-v0", success={"overforce_margin": 0}, episode_length=1.0)
+    assert env.unwrapped.success_criteria.overforce_margin == 0.0
+    env.reset(seed=0)
+    while True:
+        _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+        if terminated or truncated:
+            break
+    assert info["episode_metrics"]["overforce_time"] > 0.0  # any force above the desired one counts

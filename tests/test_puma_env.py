@@ -157,6 +157,7 @@ def test_divergence_terminates_with_flag_and_finite_observation():
     assert r == pytest.approx(info["reward_position"] + info["reward_force"] - info["penalty"] - info["remaining_cost"],
                               rel=1e-12)
     assert info["penalty"] == env.divergence_penalty == env.worst_episode_cost
+    assert info["reward_position"] < 0.0  # the errors before the stop counted
     assert env._k == info["stop_step"] and len(env.episode_log()["t"]) == env._k
     assert info["remaining_cost"] == env.termination_cost_rate * (env.n_physics - env._k) * env.dt_physics
     assert np.isfinite(obs).all() and env.observation_space.contains(obs)

@@ -83,9 +83,11 @@ class SuccessCriteria:
             raise ValueError(f"success: unknown key(s) {bad}; allowed: {cls.keys()}")
         values = {"position_tolerance": position_tolerance, **overrides}
         for name, value in values.items():
+            floor = 0.0 if name == "overforce_margin" else math.nextafter(0.0, 1.0)  # a margin of 0 is meaningful
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or \
-                    not math.isfinite(value) or value <= 0:
-                raise ValueError(f"success: {name}={value!r} must be a finite number > 0")
+                    not math.isfinite(value) or value < floor:
+                raise ValueError(f"success: {name}={value!r} must be a finite number "
+                                 f"{'>= 0' if name == 'overforce_margin' else '> 0'}")
         if values.get("min_fraction", cls.min_fraction) > 1:
             raise ValueError(f"success: min_fraction={values['min_fraction']!r} must be at most 1 (a fraction)")
         return cls(**{k: float(v) for k, v in values.items()})
@@ -96,27 +98,31 @@ class SuccessCriteria:
 
 
 def contact_metrics(normal_force: np.ndarray, desired_normal: np.ndarray, pose_error: np.ndarray, dt: float,
-                    criteria: SuccessCriteria, stopped: bool) -> dict[str, float]:
+                    criteria: SuccessCriteria, stopped: bool, force_task: bool = True) -> dict[str, float]:
     """The metrics users of force-control benchmarks read, from per-physics-step series: the normal
-    force ``f_n``, the desired normal force ``f_d`` and the pose-error norm ``||S X_e||``.
+    force ``f_n``, the desired force ``f_d`` (its size) and the pose-error norm ``||S X_e||``.
 
     ``max_normal_force`` (N, the peak), ``overforce_time`` (s above ``(1 + overforce_margin) f_d``),
     ``force_in_band`` (fraction of the contact time within the band), ``position_in_tolerance``
-    (fraction of the time) and ``success`` (1.0 or 0.0; :class:`SuccessCriteria`)."""
+    (fraction of the time) and ``success`` (1.0 or 0.0; :class:`SuccessCriteria`). With
+    ``force_task=False`` (no force axis: nothing asks for a force) the two force metrics are NaN and
+    success asks only for the pose tolerance."""
     fn = np.asarray(normal_force, dtype=float)
     fd = np.asarray(desired_normal, dtype=float)
     ep = np.asarray(pose_error, dtype=float)
     contact = fn > 0.0
     n, n_contact = fn.size, int(contact.sum())
-    in_band = contact & (np.abs(fn - fd) <= criteria.force_band * fd)
-    out = {
-        "max_normal_force": float(fn.max(initial=0.0)),
-        "overforce_time": float(np.count_nonzero(fn > (1.0 + criteria.overforce_margin) * fd) * dt),
-        "force_in_band": float(in_band.sum() / n_contact) if n_contact else 0.0,
-        "position_in_tolerance": float(np.count_nonzero(ep <= criteria.position_tolerance) / n) if n else 0.0,
-    }
+    out = {"max_normal_force": float(fn.max(initial=0.0))}
+    if force_task:
+        in_band = contact & (np.abs(fn - fd) <= criteria.force_band * fd)
+        out["overforce_time"] = float(np.count_nonzero(fn > (1.0 + criteria.overforce_margin) * fd) * dt)
+        out["force_in_band"] = float(in_band.sum() / n_contact) if n_contact else 0.0
+    else:
+        out["overforce_time"] = out["force_in_band"] = math.nan
+    out["position_in_tolerance"] = float(np.count_nonzero(ep <= criteria.position_tolerance) / n) if n else 0.0
     need = criteria.min_fraction
-    ok = (not stopped and n > 0 and n_contact / n >= need and out["force_in_band"] >= need
-          and out["position_in_tolerance"] >= need)
+    ok = not stopped and n > 0 and out["position_in_tolerance"] >= need
+    if force_task:
+        ok = ok and n_contact / n >= need and out["force_in_band"] >= need
     out["success"] = float(ok)
     return out

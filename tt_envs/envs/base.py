@@ -83,7 +83,10 @@ costs the same whatever ``agent_dt`` is:
   step's reward also subtracts ``safety_penalty``.
 
 The stop's physics step and time are ``info["stop_step"]`` and ``info["stop_time"]`` (-1 until a
-stop); the observation and ``info`` are those of the stop, and the agent step's errors count up to it.
+stop; ``info["time"]`` is MuJoCo's clock, one physics step later after an over-force step). The
+observation and ``info`` are those of the stop: the error and force blocks are the stop step's
+sensing, ``x``, ``x_des``, ``f`` and ``f_des`` the last counted step's; the agent step's errors count
+up to the stop.
 
 Ending early never pays. The remaining charge (``info["remaining_cost"]``) is
 ``termination_cost_rate`` (default ``env.unwrapped.worst_cost_rate``) times the episode time the stop
@@ -100,22 +103,26 @@ bound's divergence stays).
 #: The ``## Success`` section every robot shares, formatted with the robot's default SuccessCriteria.
 SUCCESS = """\
 At the episode's end ``episode_metrics`` also holds what force-control benchmarks report beside a
-summed cost, computed from the episode log over its physics steps (``tt_envs.metrics.contact_metrics``;
-``f_n`` the contact normal force, ``f_d`` the desired normal force at that step):
+summed cost, computed from the episode log over the physics steps that count
+(``tt_envs.metrics.contact_metrics``). ``f_n`` is the contact normal force and ``f_d`` the size of the
+desired force at that step (the force the law is told to hold: on a tilted surface ``f_n`` holding it
+is ``f_d / cos(tilt)``):
 
 | metric | meaning |
 |---|---|
 | max_normal_force | N, the peak ``f_n`` |
 | overforce_time | s with ``f_n > (1 + overforce_margin) f_d`` (margin {overforce_margin:g}) |
 | force_in_band | fraction of the contact time with ``abs(f_n - f_d) <= force_band f_d`` (band {force_band:g}) |
-| position_in_tolerance | fraction of the time with ``norm(S X_e) <= position_tolerance`` |
-| | ({position_tolerance:g} m, and rad on rotations) |
-| success | 1.0 if the episode ran to its end (no protective stop) and the contact fraction, |
-| | ``force_in_band`` and ``position_in_tolerance`` are each at least ``min_fraction`` ({min_fraction:g}); else 0.0 |
+| position_in_tolerance | fraction of the time with ``norm(S X_e) <= position_tolerance`` ({position_tolerance:g}) |
+| success | 1.0 if no protective stop and contact fraction, both fractions >= ``min_fraction`` ({min_fraction:g}) |
 | stop_step, stop_time | the protective stop's physics step and time (s); -1 if there was none |
 
-The ``success`` keyword overrides any of ``force_band``, ``overforce_margin``, ``position_tolerance``
-and ``min_fraction`` (``tt_envs.metrics.SuccessCriteria``; ``env.unwrapped.success_criteria``).
+``position_tolerance`` is in m, and rad on rotation axes. A controller with no force axis (``"position"``,
+``S = I``) has no desired force: its ``overforce_time`` and ``force_in_band`` are NaN and its success asks
+only for the pose tolerance. The ``success`` keyword overrides any of ``force_band``,
+``overforce_margin``, ``position_tolerance`` and ``min_fraction`` (``tt_envs.metrics.SuccessCriteria``;
+``env.unwrapped.success_criteria``); ``episode_metrics(t_from, t_to)`` computes them over a window, a
+stop inside it counting.
 """
 
 
@@ -597,7 +604,9 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         return {k: v[: self._k].copy() for k, v in self._log.items()}
 
     def episode_metrics(self, t_from: float = 0.0, t_to: float = math.inf) -> dict[str, float]:
-        """Paper error functions (:func:`tt_envs.metrics.error_summary`) over ``[t_from, t_to]``."""
+        """Paper error functions (:func:`tt_envs.metrics.error_summary`), the benchmark metrics and
+        success (:func:`tt_envs.metrics.contact_metrics`; the docstring's Success) over ``[t_from, t_to]``,
+        and the episode's reward terms, cost and stop."""
         t = self._log["t"][: self._k]
         sel = (t >= t_from - 1e-12) & (t <= t_to + 1e-12)
         out = error_summary(self._log["X_e"][: self._k][sel], self._log["F_e"][: self._k][sel],
@@ -608,8 +617,10 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         out["force_limit_exceeded"] = float(self._force_exceeded)
         f_des = masked_norms(self._log["f_des"][: self._k][sel], self.force_mask)
         pose = masked_norms(self._log["X_e"][: self._k][sel], self.delta)
+        stop_time = float(self._out.stop_time[0])
         out.update(contact_metrics(fn, f_des, pose, self.dt_physics, self.success_criteria,
-                                   stopped=self._diverged or self._force_exceeded))
+                                   stopped=0.0 <= stop_time <= t_to + 1e-12,
+                                   force_task=bool(self.force_mask.any())))
         out["stop_step"] = float(self._out.stop_step[0])
         out["stop_time"] = float(self._out.stop_time[0])
         # The reward's terms over the whole episode (not windowed): cost == -return exactly.

@@ -77,7 +77,7 @@ class Sensing:
         """
         if self._law_on:
             raise RuntimeError("scripted_torque() is for action_mode='torque', where the env runs no law itself")
-        if self._k >= self.n_physics:
+        if self._out.ended[0]:  # truncated, stopped, or not started
             raise RuntimeError("scripted_torque() needs a running episode: call reset() first")
         mujoco.mj_forward(self.model, self.data)
         self._apply_series(self._k)

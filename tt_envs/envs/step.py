@@ -81,7 +81,8 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
             X_e[i] *= delta[i]
             V_e[i] = (v_d[i] - v[i]) * delta[i]
             e2 += X_e[i] * X_e[i]
-        if math.sqrt(e2) > e_limit:  # out of the workspace: nothing the env models
+        # Out of the workspace (nothing the env models), or a NaN pose from a finite state.
+        if not math.sqrt(e2) <= e_limit:
             stop = STOP_DIVERGED
             out_k[0], stop_step[0], stop_time[0] = k, k, t
             break
@@ -149,7 +150,9 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
             if not abs(qvel[j]) <= v_limit:  # NaN fails this too
                 bad = True
         if bad:
-            stop = STOP_DIVERGED  # overrides an over-force step: its result is garbage either way
+            # Overrides an over-force step: its result is garbage either way. The state step k made is
+            # bad, so step k is the stop (one step earlier than the pose check, which sees it at k + 1).
+            stop = STOP_DIVERGED
         if stop != 0:
             stop_step[0], stop_time[0] = k, t
             if stop == STOP_FORCE:

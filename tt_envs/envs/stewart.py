@@ -207,7 +207,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     included); rewards, logs and metrics use the true contact force.
 
     ## Rewards
-    Per agent step, summed over its physics steps ``k`` (``dt = physics_dt``)::
+    Per agent step, summed over its physics steps ``k`` up to a protective stop (``dt = physics_dt``)::
 
         reward_position = -position_weight * sum_k dt ||S X_e(t_k)|| / position_scale
         reward_force    = -force_weight    * sum_k dt ||(I-S) F_e(t_k)|| / force_scale
