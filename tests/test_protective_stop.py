@@ -75,7 +75,8 @@ def _vector(env_id: str, kw: dict, value: float, agent_dt: float) -> dict:
         total += r
         if terminated[1] or truncated[1]:
             break
-    out = {"obs": obs[1], "info": {k: infos[k][1] for k in STOP_INFO},"terminated": bool(terminated[1]), "diverged": bool(infos["diverged"][1]),
+    out = {"obs": obs[1], "info": {k: infos[k][1] for k in STOP_INFO},
+           "terminated": bool(terminated[1]), "diverged": bool(infos["diverged"][1]),
            "force": bool(infos["force_limit_exceeded"][1]), "stop_step": float(infos["stop_step"][1]),
            "stop_time": float(infos["stop_time"][1]), "cost": -float(total[1]),
            "metrics_cost": float(infos["episode_metrics"]["cost"][1]), "k": int(vec.envs[1]._k)}
