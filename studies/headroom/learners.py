@@ -311,9 +311,9 @@ def learn_cell(doc: dict[str, Any], ls: LearnSettings, runner: Runner, out: Path
     rec.setdefault("learners", {})
     nh = len(ctx.cell.heldout.scenarios)
     if "best_constant_switch_env" not in rec:
-        # The best constant in the learners' env (agent step T_id): an episode that ends early is caught at
-        # the end of its agent step, so with one decision per episode (the cell's own scoring) a failure is
-        # charged less; the safety count and the all-20 means compare like with like on these.
+        # The best constant in the learners' env (agent step T_id), so that the safety count and the all-20
+        # means compare like with like. Since 0.4 the protective stop acts at the physics step, so an early
+        # end costs the same here as in the cell's one-decision scoring (before, it was charged less there).
         fixed = GainMap.constant(ctx.x_best, ctx.decades)
         res = runner.run(ctx.heldout_tasks(fixed), fn=run_switch)
         rec["best_constant_switch_env"] = {"heldout_costs": [r.cost for r in res],
