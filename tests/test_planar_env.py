@@ -10,6 +10,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import tt_envs  # noqa: F401
+from tests.test_protective_stop import assert_divergence_stop
 from tt_envs.envs.planar import CONTROLLERS, PlanarWallEnv
 
 
@@ -115,15 +116,8 @@ def test_divergence_terminates_with_flag_and_finite_observation():
         obs, r, term, trunc, info = env.step(np.ones(3))
         if term or trunc:
             break
-    # The stop acts on the diverged physics step: the agent step's errors count up to it (not its own),
-    # then its penalty and the charge for the time cut off from that step on.
-    assert term and info["diverged"]
-    assert r == pytest.approx(info["reward_position"] + info["reward_force"] - info["penalty"] - info["remaining_cost"],
-                              rel=1e-12)
-    assert info["penalty"] == env.divergence_penalty == env.worst_episode_cost
-    assert info["reward_position"] < 0.0  # the errors before the stop counted
-    assert env._k == info["stop_step"] and len(env.episode_log()["t"]) == env._k
-    assert info["remaining_cost"] == env.termination_cost_rate * (env.n_physics - env._k) * env.dt_physics
+    assert term
+    assert_divergence_stop(env, r, info)
     assert np.isfinite(obs).all() and env.observation_space.contains(obs)
     with pytest.raises(RuntimeError):
         env.step(np.zeros(3))

@@ -134,6 +134,19 @@ def test_a_stop_ends_at_the_same_physics_step_and_cost_at_every_agent_dt(robot, 
         assert ref["stop_time"] == pytest.approx(log["t"][-1], abs=1e-12)
 
 
+def assert_divergence_stop(env, reward: float, info: dict) -> None:
+    """The last step of an episode that diverged: the stop acts on the diverged physics step, so the
+    agent step's errors count up to it (not its own), then its penalty and the charge for the time cut
+    off from that step on (the robots' own divergence tests call this)."""
+    assert info["diverged"]
+    assert reward == pytest.approx(info["reward_position"] + info["reward_force"] - info["penalty"]
+                                   - info["remaining_cost"], rel=1e-12)
+    assert info["penalty"] == env.divergence_penalty == env.worst_episode_cost
+    assert info["reward_position"] < 0.0  # the errors before the stop counted
+    assert env._k == info["stop_step"] and len(env.episode_log()["t"]) == env._k
+    assert info["remaining_cost"] == env.termination_cost_rate * (env.n_physics - env._k) * env.dt_physics
+
+
 def _independent_metrics(log: dict, u, criteria: SuccessCriteria, stopped: bool) -> dict:
     """The benchmark metrics from the log, step by step in plain Python (``f_d``: the desired force the
     law holds, the env's F_d in its force axes)."""
