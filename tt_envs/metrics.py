@@ -53,7 +53,7 @@ class SuccessCriteria:
     """What counts as a successful episode, and the bands the violation metrics use.
 
     * ``force_band``: the normal force is *in band* while ``|f_n - f_d| <= force_band * f_d`` (``f_d``:
-      the desired normal force at that physics step);
+      the size of the desired force at that physics step, the force the law is told to hold);
     * ``overforce_margin``: the force *violates* while ``f_n > (1 + overforce_margin) f_d``;
     * ``position_tolerance`` (m, and rad on rotation axes): the pose is *in tolerance* while
       ``||S X_e|| <= position_tolerance``; the default is the robot's (``env.unwrapped.position_tolerance``);
@@ -81,16 +81,14 @@ class SuccessCriteria:
         bad = sorted(set(overrides) - set(cls.keys()), key=str)
         if bad:
             raise ValueError(f"success: unknown key(s) {bad}; allowed: {cls.keys()}")
-        values = {"position_tolerance": position_tolerance, **overrides}
-        for name, value in values.items():
-            floor = 0.0 if name == "overforce_margin" else math.nextafter(0.0, 1.0)  # a margin of 0 is meaningful
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or \
-                    not math.isfinite(value) or value < floor:
-                raise ValueError(f"success: {name}={value!r} must be a finite number "
-                                 f"{'>= 0' if name == 'overforce_margin' else '> 0'}")
+        from tt_envs.envs.options import positive  # not at the top: importing tt_envs.envs imports this module
+
+        # A margin of 0 is meaningful (any force above the desired one violates); the others must be > 0.
+        values = {name: positive(f"success: {name}", value, allow_zero=name == "overforce_margin")
+                  for name, value in {"position_tolerance": position_tolerance, **overrides}.items()}
         if values.get("min_fraction", cls.min_fraction) > 1:
             raise ValueError(f"success: min_fraction={values['min_fraction']!r} must be at most 1 (a fraction)")
-        return cls(**{k: float(v) for k, v in values.items()})
+        return cls(**values)
 
     @classmethod
     def keys(cls) -> list[str]:

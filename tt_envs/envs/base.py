@@ -622,7 +622,7 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
                                    stopped=0.0 <= stop_time <= t_to + 1e-12,
                                    force_task=bool(self.force_mask.any())))
         out["stop_step"] = float(self._out.stop_step[0])
-        out["stop_time"] = float(self._out.stop_time[0])
+        out["stop_time"] = stop_time
         # The reward's terms over the whole episode (not windowed): cost == -return exactly.
         o = self._out
         out["combined_error"] = -(float(o.total_position[0]) + float(o.total_force[0]))
