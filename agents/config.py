@@ -23,7 +23,8 @@ Keys (``REQUIRED`` must be present, the others have the defaults in ``DEFAULTS``
 | normalize | dict or bool | ``VecNormalize`` keywords; ``true`` = its defaults, ``false`` = none |
 | eval | dict or null | ``heldout`` (robot name or held-out YAML path), ``eval_freq`` (timesteps) |
 | checkpoint_freq | int | timesteps between checkpoints (0: only at the end) |
-| reward_floor | float or null | training only: rewards below it are raised to it (see ``agents.envs``) |
+| reward_floor | float or null | training only, one decision per episode: rewards below it are raised to it |
+| reward_cap | float or null | training only: the bounded reward, cost per simulated second (``agents.envs``) |
 | tune | dict | ``tt-tune`` defaults: ``episodes_per_trial``, ``sampler``, ``budget_episodes`` |
 """
 
@@ -86,6 +87,7 @@ DEFAULTS: dict[str, Any] = {
     "eval": None,
     "checkpoint_freq": 0,
     "reward_floor": None,
+    "reward_cap": None,
     "tune": {},
 }
 ALLOWED_KEYS = (*REQUIRED, *DEFAULTS)
@@ -271,8 +273,9 @@ def resolve_policy_kwargs(pk: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _check_env(env_id: str, env_kwargs: dict[str, Any]) -> None:
-    """Build the env once (cheap: no episode runs, nothing compiles) so bad keywords fail now."""
+def _check_env(env_id: str, env_kwargs: dict[str, Any]) -> tuple[float, float]:
+    """Build the env once (cheap: no episode runs, nothing compiles) so bad keywords fail now; its
+    ``(agent_dt, episode_length)``."""
     import gymnasium as gym
 
     import tt_envs
@@ -282,7 +285,10 @@ def _check_env(env_id: str, env_kwargs: dict[str, Any]) -> None:
         env = gym.make(env_id, **env_kwargs)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"env_kwargs for {env_id} rejected by the environment: {exc}") from None
-    env.close()
+    try:
+        return float(env.unwrapped.agent_dt), float(env.unwrapped.episode_length)
+    finally:
+        env.close()
 
 
 def load_heldout_set(heldout: str, env_id: str):
@@ -370,6 +376,17 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
     _need(rf is None or (_is_number(rf) and rf < 0), f"reward_floor={rf!r} must be null or a negative number")
     if rf is not None:
         cfg["reward_floor"] = float(rf)
+    rc = cfg["reward_cap"]
+    _need(rc is None or (_is_number(rc) and rc > 0), f"reward_cap={rc!r} must be null or a number > 0 (cost per "
+                                                     "simulated second)")
+    if rc is not None:
+        cfg["reward_cap"] = float(rc)
+        _need(rf is None, f"reward_floor={rf!r} and reward_cap={rc!r}: choose one (reward_cap is the bounded "
+                          "reward that keeps early ends dear)")
+    if cfg["algorithm"] == "SAC":
+        # SB3's SAC warms up with learning_starts steps of uniform actions over the whole box, which end most
+        # torque- and impedance-mode episodes; tt-train starts from its safe policy instead (agents.safe_start).
+        cfg["hyperparameters"].setdefault("learning_starts", 0)
 
     tune = _check_mapping("tune", cfg["tune"] or {}, TUNE_KEYS)
     if "episodes_per_trial" in tune:
@@ -387,7 +404,16 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
     cfg["tune"] = tune
 
     if check_env:
-        _check_env(cfg["env_id"], cfg["env_kwargs"])
+        timing = _check_env(cfg["env_id"], cfg["env_kwargs"])
+        # A floor on a per-step reward makes a stop cost one floored step: cheaper than finishing a poor
+        # episode, the loophole the env's termination cost closes. One decision per episode it is exact:
+        # the episode's one reward is floored either way, which is what reward_cap does there too.
+        agent_dt, episode_length = timing
+        _need(rf is None or agent_dt >= episode_length,
+              f"reward_floor={rf!r} on a per-step config (agent_dt {agent_dt:g} s < episode_length {episode_length:g} "
+              "s) makes ending early cheaper than finishing; use reward_cap (a bounded reward, cost per simulated "
+              "second above the running cost of the episodes to rank, that charges a stop for every second it "
+              "cut off)")
     return _plain({k: cfg[k] for k in ALLOWED_KEYS})
 
 

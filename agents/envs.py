@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -57,9 +58,9 @@ def heldout_env_kwargs(env_id: str, train_kwargs: Mapping[str, Any], heldout_kwa
 
 
 def make_vec_env(factories: Sequence[EnvFactory], *, subprocess: bool | None = None, reward_floor: float | None = None,
-                 kind: str | None = None):
+                 reward_cap: float | None = None, kind: str | None = None):
     """A vector env over ``factories``, wrapped in ``VecMonitor`` (which logs the true rewards), then in
-    :func:`reward_floor_wrapper` if ``reward_floor`` is set.
+    :func:`reward_floor_wrapper` if ``reward_floor`` is set or :func:`bounded_reward_wrapper` if ``reward_cap`` is.
 
     ``kind`` is one of :data:`VEC_ENV_KINDS`; ``"batched"`` needs factories that all build the same
     ``tt_envs`` env with the same keywords and no scenario list. Without ``kind``: ``SubprocVecEnv``
@@ -84,7 +85,66 @@ def make_vec_env(factories: Sequence[EnvFactory], *, subprocess: bool | None = N
     else:
         venv = DummyVecEnv(list(factories))
     venv = VecMonitor(venv)
+    if reward_cap is not None:
+        props = env_properties(factories[0].env_id, factories[0].env_kwargs)
+        return bounded_reward_wrapper(venv, reward_cap, agent_dt=props["agent_dt"],
+                                      episode_length=props["episode_length"])
     return venv if reward_floor is None else reward_floor_wrapper(venv, reward_floor)
+
+
+def steps_per_episode(agent_dt: float, episode_length: float) -> int:
+    """Agent steps in a full episode (the last one may be shorter)."""
+    return max(1, math.ceil(episode_length / agent_dt - 1e-9))
+
+
+def bounded_reward(errors: float, stopped: bool, step: int, cap: float, n_steps: int) -> float:
+    """One step's bounded reward (:func:`bounded_reward_wrapper`): ``errors`` (the env's ``reward_position +
+    reward_force``) raised to ``-cap``, or, on the ``step``-th step of the episode (from 1) when it ended the
+    episode early, ``-cap`` for it and for every step it cut off of ``n_steps``."""
+    if stopped:
+        return -cap * max(n_steps - step + 1, 1)
+    return max(errors, -cap)
+
+
+def bounded_reward_wrapper(venv: Any, reward_cap: float, *, agent_dt: float, episode_length: float):
+    """Training only: a bounded reward that keeps ending early dearer than finishing.
+
+    Each step's reward is its error terms, raised to at least ``-cap`` with ``cap = reward_cap * agent_dt``;
+    a step that ends the episode early (force limit or divergence) instead gets ``-cap`` times the agent
+    steps it and the rest of the episode would have taken (:func:`bounded_reward`). Finishing those steps
+    costs at most ``cap`` each, so under this reward too ending early is never cheaper than finishing,
+    while one stop costs at most ``reward_cap * episode_length`` instead of the env's thousands (its
+    worst-case rate and penalty, which drown the ranking of the episodes that finish). ``reward_cap`` is a
+    cost per second of simulated time, so the bound does not change with ``agent_dt``. Evaluation,
+    ``train_summary.json`` and ``rollout/ep_rew_mean`` (VecMonitor sits below) use the env's own rewards.
+    """
+    import numpy as np
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    cap = float(reward_cap) * float(agent_dt)
+    n_steps = steps_per_episode(agent_dt, episode_length)
+
+    class _BoundedReward(VecEnvWrapper):
+        def __init__(self, venv: Any):
+            super().__init__(venv)
+            self.reward_cap, self.cap, self.steps_per_episode = float(reward_cap), cap, n_steps
+            self.steps = np.zeros(self.num_envs, dtype=np.int64)  # agent steps so far, per env
+
+        def reset(self):
+            self.steps[:] = 0
+            return self.venv.reset()
+
+        def step_wait(self):
+            obs, _, dones, infos = self.venv.step_wait()
+            self.steps += 1
+            rewards = np.array([bounded_reward(info["reward_position"] + info["reward_force"],
+                                               bool(info.get("diverged") or info.get("force_limit_exceeded")),
+                                               int(self.steps[i]), cap, n_steps)
+                                for i, info in enumerate(infos)], dtype=np.float32)
+            self.steps[dones] = 0
+            return obs, rewards, dones, infos
+
+    return _BoundedReward(venv)
 
 
 def reward_floor_wrapper(venv, floor: float):
@@ -95,7 +155,8 @@ def reward_floor_wrapper(venv, floor: float):
     episode's cost (~0.5-5). With exploration noise a few such episodes per batch can dominate the
     reward statistics (VecNormalize's scale, PPO's advantage normalisation). But a floor also makes
     ending early cheap again (a floor of -20 is cheaper than finishing a poor episode), which is the
-    incentive the env's termination cost removes: the action-space configs use none. Evaluation,
+    incentive the env's termination cost removes. A per-step config is refused one (``agents.config``):
+    :func:`bounded_reward_wrapper` (``reward_cap``) bounds the reward without reopening it. Evaluation,
     ``train_summary.json`` and ``rollout/ep_rew_mean`` (VecMonitor sits below this wrapper) use the
     true rewards.
     """

@@ -136,7 +136,7 @@ def build_training_env(cfg: dict[str, Any], ckpt) -> Any:
     from tt_envs.wrappers import EnvFactory
 
     venv = make_vec_env([EnvFactory(cfg["env_id"], cfg["env_kwargs"]) for _ in range(cfg["n_envs"])],
-                        reward_floor=cfg["reward_floor"], kind=cfg["vec_env"])
+                        reward_floor=cfg["reward_floor"], reward_cap=cfg["reward_cap"], kind=cfg["vec_env"])
     if cfg["normalize"] is False:
         return venv
     if ckpt is not None and ckpt.vecnormalize is not None:
@@ -158,6 +158,29 @@ def build_eval_env(cfg: dict[str, Any], heldout_set) -> Any:
         return venv
     # Statistics are copied from the training env before every evaluation; never updated here.
     return VecNormalize(venv, training=False, **{**cfg["normalize"], "norm_reward": False})
+
+
+def new_model(cfg: dict[str, Any], venv: Any, *, tensorboard_log: str | None = None, verbose: int = 0) -> Any:
+    """The config's untrained SB3 model on ``venv``, started safe (``agents.safe_start``)."""
+    from agents.safe_start import safe_start
+
+    model = algorithm_class(cfg["algorithm"])(
+        cfg["policy"], venv, seed=cfg["seed"], tensorboard_log=tensorboard_log, verbose=verbose, device="cpu",
+        policy_kwargs=resolve_policy_kwargs(cfg["policy_kwargs"]), **cfg["hyperparameters"])
+    safe_start(model, cfg["policy_kwargs"].get("log_std_init"))
+    return model
+
+
+def untrained_policy(cfg: dict[str, Any]) -> Any:
+    """The config's policy before any training, as a :class:`agents.policy.TrainedPolicy` (fresh observation
+    statistics): what the learning curves' first point evaluates."""
+    from agents.policy import TrainedPolicy
+
+    venv = build_training_env(cfg, None)
+    if cfg["normalize"] is not False:
+        venv.training = False
+    return TrainedPolicy(new_model(cfg, venv), venv if cfg["normalize"] is not False else None, cfg,
+                         Path(f"untrained:{cfg['name']}"))
 
 
 def train(cfg: dict[str, Any], out: Path, *, resume: bool = False, overwrite: bool = False,
@@ -189,9 +212,7 @@ def train(cfg: dict[str, Any], out: Path, *, resume: bool = False, overwrite: bo
     venv = build_training_env(cfg, ckpt)
     tb = str(out / "tb")
     if ckpt is None:
-        model = algo(cfg["policy"], venv, seed=cfg["seed"], tensorboard_log=tb, verbose=0 if quiet else 1,
-                     device="cpu", policy_kwargs=resolve_policy_kwargs(cfg["policy_kwargs"]),
-                     **cfg["hyperparameters"])
+        model = new_model(cfg, venv, tensorboard_log=tb, verbose=0 if quiet else 1)
     else:
         model = algo.load(str(ckpt.model), env=venv, device="cpu", tensorboard_log=tb, verbose=0 if quiet else 1)
         # Fresh, reproducible seeds for the continuation (torch, numpy and worker i: seed + steps + i).

@@ -34,9 +34,10 @@ class ScriptedPolicy:
     * ``"gains"`` and ``"residual"`` modes: the zero action (nominal gains; no residual torque);
     * ``"torque"`` mode: the law's torques computed from the env's current state
       (:meth:`TargetTrackEnv.scripted_torque`) as the action that applies them
-      (:meth:`TargetTrackEnv.torque_action`: less the env's gravity compensation, divided by the
-      torque limit; the law's torque is reproduced while it lies within ``g(q) +- torque_limit``, as the
-      nominal laws' torques do). Acting every physics
+      (:meth:`TargetTrackEnv.torque_action`: less the env's gravity compensation, divided by
+      ``torque_scale``; the law's torque is reproduced while it lies within ``g(q) +- torque_scale``).
+      Make the env with ``torque_scale`` at the motors' range (``env.unwrapped.torque_limit``): the
+      default scale is sized for exploration and clips the law's peaks. Acting every physics
       step (``agent_dt = physics_dt``) this reproduces the inner controller of the other modes; with a
       longer agent step the torque is held (zero-order hold), as any torque policy's is.
 
@@ -51,6 +52,11 @@ class ScriptedPolicy:
                              f"this one runs {self.env.controller!r}")
         self.controller = self.env.controller
         self.action_space = self.env.action_space
+        u = self.env
+        if u.action_mode == "torque" and (u.torque_scale < u.torque_limit).any():
+            raise ValueError(f"ScriptedPolicy in torque mode needs the env made with torque_scale at the motors' "
+                             f"range ({u.torque_limit.tolist()}); its torque_scale {u.torque_scale.tolist()} clips "
+                             "the law's torques")
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:

@@ -41,8 +41,10 @@ HEADER = """\
 # memory); gamma {gamma:g} (a ~{horizon:g} s horizon: the force loop's settling time); log_std_init
 # {log_std:g} (std {std:.2f} in action units = {std_dec:.2f} decades of exploration: larger noise alone
 # costs more than a schedule can win); VecNormalize on observations (SI quantities of very different
-# scales) and rewards; reward_floor -20 (training only) keeps a rare diverged step (-100) from swamping
-# the reward statistics. Settings were chosen before training, from the oracle's time scales, not on
+# scales) and rewards; reward_cap 20 (training only, per simulated second) bounds a stop's charge at 20 per
+# second it cut off: a rare stop does not swamp the reward statistics, and stopping stays dearer than
+# finishing (the models in models/ were trained with 0.4's reward_floor -20). Settings were chosen
+# before training, from the oracle's time scales, not on
 # the held-out set, which is only evaluated (a learning curve; model.zip is the final model).
 # Budget: {timesteps} agent steps = {episodes} episodes (the limit is 30 min here).
 """
@@ -84,7 +86,7 @@ def main() -> None:
             "total_timesteps": args.timesteps, "n_envs": 2, "seed": 0,
             "normalize": {"norm_obs": True, "norm_reward": True},
             "eval": {"heldout": heldout_name(robot, family), "eval_freq": max(args.timesteps // 4, 1)},
-            "checkpoint_freq": max(args.timesteps // 6, 1), "reward_floor": -20.0,
+            "checkpoint_freq": max(args.timesteps // 6, 1), "reward_cap": 20.0,
         }
         header = HEADER.format(robot=robot, family=family, law=law, agent_dt=args.agent_dt, cell=cell,
                                budget=best["episodes"], decades=args.gain_decades, rate=args.gain_rate_limit,

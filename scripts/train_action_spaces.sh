@@ -1,14 +1,19 @@
 #!/usr/bin/env bash
-# The action-space study's runs (configs/train/{puma,planar}_{torque,residual_tt,residual_hc,gains_step,
-# gains_episode}.yaml): 3 seeds on the PUMA, 1 on the planar arm, into models/action-spaces/NAME/seedS,
-# as two streams at once (one per core of the 2-core machine; each run's two envs share its core with
-# PPO). Resumable: run it again after an interruption and `tt-curves train` skips finished seeds and
-# continues the others from their last checkpoint. Then:
-#   tt-curves baselines --robot puma planar && tt-curves report      # results/action-spaces/
+# The action-space study's runs (configs/train/{puma,planar}_MODE[_sac].yaml, written by
+# scripts/make_action_space_configs.py: seven modes, PPO and SAC): 3 seeds on the PUMA, 1 on the planar
+# arm, into ROOT/NAME/seedS, as two streams at once (one per core of the 2-core machine; each run's two
+# envs share its core with the learner). The PUMA's runs come first (the issue's acceptance is on them).
+#
+# Resumable, in legs: run it again after an interruption (or in the next session) and `tt-curves train`
+# skips finished seeds and continues the others from their last checkpoint (ROOT/NAME/seedS/checkpoints,
+# not committed: a leg that must survive a fresh clone commits its finished runs). STREAMS=a or b runs
+# one stream only (to leave a core free). Then:
+#   tt-curves baselines --robot puma planar && tt-curves report --runs ROOT     # results/action-spaces/
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${BIN:-.venv/bin}
 ROOT=${ROOT:-models/action-spaces}
+STREAMS=${STREAMS:-ab}
 stream() {
   for job in "$@"; do
     cfg=${job%%:*}; seeds=${job#*:}
@@ -16,10 +21,19 @@ stream() {
     "$BIN/tt-curves" train --config "configs/train/$cfg.yaml" --seeds $seeds --root "$ROOT" --quiet
   done
 }
-stream puma_torque:"0 1 2" puma_residual_tt:"0 1 2" planar_torque:0 planar_residual_tt:0 puma_gains_episode:"0 1" &
-a=$!
-stream puma_residual_hc:"0 1 2" puma_gains_step:"0 1 2" planar_residual_hc:0 planar_gains_step:0 \
-  puma_gains_episode:2 planar_gains_episode:0 &
-b=$!
-wait $a
-wait $b
+pids=()
+if [[ $STREAMS == *a* ]]; then
+  stream puma_gains_episode:"0 1 2" puma_gains_step:"0 1 2" \
+    puma_residual_hc:"0 1 2" puma_residual_tt:"0 1 2" puma_torque:"0 1 2" puma_impedance:"0 1 2" \
+    puma_impedance_variable:"0 1 2" puma_gains_episode_sac:"0 1 2" planar_gains_episode:0 planar_gains_step:0 planar_residual_hc:0 \
+    planar_residual_tt:0 planar_torque:0 planar_impedance:0 planar_impedance_variable:0 &
+  pids+=($!)
+fi
+if [[ $STREAMS == *b* ]]; then
+  stream puma_gains_step_sac:"0 1 2" puma_residual_hc_sac:"0 1 2" puma_residual_tt_sac:"0 1 2" \
+    puma_torque_sac:"0 1 2" puma_impedance_sac:"0 1 2" puma_impedance_variable_sac:"0 1 2" \
+    planar_gains_episode_sac:0 planar_gains_step_sac:0 planar_residual_hc_sac:0 planar_residual_tt_sac:0 \
+    planar_torque_sac:0 planar_impedance_sac:0 planar_impedance_variable_sac:0 &
+  pids+=($!)
+fi
+for pid in "${pids[@]}"; do wait "$pid"; done

@@ -1,4 +1,4 @@
-"""Action modes (gains, residual, torque), safety termination and the return identity in every mode."""
+"""Action modes (gains, residual, torque, impedance), safety termination and the return identity in every mode."""
 
 import gymnasium as gym
 import numpy as np
@@ -7,11 +7,12 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import tt_envs  # noqa: F401
 from baselines.policies import ScriptedPolicy
+from tt_envs.envs.options import ACTION_MODES
 from tt_envs.metrics import masked_norms
 from tt_envs.registry import ROBOTS
 
 ENV_IDS = [r.env_id for r in ROBOTS]
-MODES = ["gains", "residual", "torque"]
+MODES = list(ACTION_MODES)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -23,7 +24,7 @@ def test_check_env_every_env_and_mode(env_id, mode):
     gym_check_env(env.unwrapped, skip_render_check=True)
     sb3_check_env(gym.make(env_id, action_mode=mode, randomize=True, episode_length=0.2).unwrapped, warn=True)
     u = env.unwrapped
-    k = len(u.action_gains) if mode == "gains" else u.model.nu
+    k = {"gains": len(u.action_gains), "impedance": u.n_task, "impedance_variable": 2 * u.n_task}.get(mode, u.model.nu)
     assert env.action_space.shape == (k,) and env.action_space.dtype == np.float32
     assert (env.action_space.low == -1).all() and (env.action_space.high == 1).all()
     assert sum(size for _, size, _ in u.observation_layout) == env.observation_space.shape[0]
@@ -88,6 +89,7 @@ def test_residual_zero_is_the_nominal_controller_and_adds_exactly_its_scale(env_
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_torque_mode_without_gravity_compensation_applies_action_times_limit(env_id):
+    """Without gravity compensation the default torque_scale is the motors' whole range."""
     env = gym.make(env_id, action_mode="torque", gravity_compensation=False, episode_length=0.1,
                    agent_dt=0.01).unwrapped
     rng = np.random.default_rng(0)
@@ -102,7 +104,7 @@ def test_torque_mode_without_gravity_compensation_applies_action_times_limit(env
 @pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("loop", ["compiled", "python"])
 def test_torque_mode_adds_mujocos_gravity_and_zero_holds_the_arm(env_id, loop):
-    """Default torque mode: the motors apply ``a * torque_limit + g(q)``. At the start (q at rest) g is
+    """Default torque mode: the motors apply ``a * torque_scale + g(q)``. At the start (q at rest) g is
     MuJoCo's own gravity force (``qfrc_bias`` at zero velocity, mapped to the actuators), and the zero
     action holds the arm where it starts."""
     kw = dict(gravity=True) if env_id.startswith("TargetTrack-Stewart") else {}
@@ -118,7 +120,8 @@ def test_torque_mode_adds_mujocos_gravity_and_zero_holds_the_arm(env_id, loop):
         d = mujoco.MjData(env.model)
         d.qpos[:] = q0
         mujoco.mj_forward(env.model, d)
-        np.testing.assert_allclose(tau0, 0.01 * env.torque_limit + d.qfrc_bias, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(tau0, 0.01 * env.torque_scale + d.qfrc_bias, rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(env.torque_scale, env.nominal_torque_scale)
     assert np.abs(env._g).max() > 1.0  # gravity is on, so the check above is not trivially zero
     env.reset(seed=0)
     for _ in range(25):
@@ -142,9 +145,11 @@ def test_scripted_policy_in_torque_mode_reproduces_the_inner_controller(env_id, 
     """HC/TT computed by the policy from the env's state each physics step = the env's own inner loop
     (to the float32 rounding of the action, ~1e-7 of the torque limit)."""
     runs = {}
+    limit = gym.make(env_id).unwrapped.torque_limit
     for mode in ("gains", "torque"):
+        kw = {"torque_scale": limit.tolist()} if mode == "torque" else {}
         env = gym.make(env_id, controller=controller, action_mode=mode, randomize=True, episode_length=0.5,
-                       agent_dt=0.001)
+                       agent_dt=0.001, **kw)
         policy = ScriptedPolicy(env, controller)
         obs, _ = env.reset(seed=7)
         total = 0.0
@@ -156,10 +161,15 @@ def test_scripted_policy_in_torque_mode_reproduces_the_inner_controller(env_id, 
                 break
         runs[mode] = (total, env.unwrapped.episode_log())
     (r_g, log_g), (r_t, log_t) = runs["gains"], runs["torque"]
-    limit = gym.make(env_id).unwrapped.torque_limit
     assert np.abs(log_g["tau"] - log_t["tau"]).max() < 1e-6 * limit.max()
     assert np.abs(log_g["x"] - log_t["x"]).max() < 1e-7
     assert r_t == pytest.approx(r_g, rel=1e-5)
+
+
+def test_scripted_policy_refuses_a_torque_scale_that_clips_the_law():
+    env = gym.make("TargetTrack-PUMA-v0", action_mode="torque")
+    with pytest.raises(ValueError, match=r"needs the env made with torque_scale at the motors' range \(\[300.0"):
+        ScriptedPolicy(env)
 
 
 def test_scripted_policy_checks_its_controller_and_mode():

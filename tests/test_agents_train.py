@@ -84,9 +84,11 @@ def test_smoke_train_save_reload_evaluate(tmp_path, cfg_path):
     # Two rollouts of the config's own n_steps (one env): two PPO updates with its own hyperparameters, an
     # evaluation and a checkpoint after each. An episode-level config's agent step is a whole episode, so
     # a fixed count of a few thousand steps cost it thousands of episodes for no more coverage.
+    # SAC: four of its own update periods (train_freq steps of the one env each) per half.
     cfg = load_config(cfg_path)
-    assert cfg["algorithm"] == "PPO", "a smoke budget for another algorithm needs its own rule here"
-    half = int(cfg["hyperparameters"]["n_steps"])
+    assert cfg["algorithm"] in ("PPO", "SAC"), "a smoke budget for another algorithm needs its own rule here"
+    half = int(cfg["hyperparameters"]["n_steps"] if cfg["algorithm"] == "PPO" else
+               4 * cfg["hyperparameters"].get("train_freq", 1))
     total = 2 * half
     assert main(smoke_args(cfg_path, out, heldout, total, "--set", f"eval.eval_freq={half}",
                            f"checkpoint_freq={half}")) == 0
@@ -108,7 +110,7 @@ def test_smoke_train_save_reload_evaluate(tmp_path, cfg_path):
     action, _ = policy.predict(obs)
     assert action.shape == env.action_space.shape and np.all(np.abs(action) <= 1.0)
     batch, _ = policy.predict(np.stack([obs, obs, obs]))
-    assert batch.shape == (3, *env.action_space.shape) and np.allclose(batch[0], action)
+    assert batch.shape == (3, *env.action_space.shape) and np.allclose(batch[0], action, atol=1e-6)  # float32 sums
     # One held-out scenario end to end, through the same path tt-train's summary uses.
     hs = load_heldout(heldout)
     agent_dt = min(policy.env_kwargs["agent_dt"], EPISODE)

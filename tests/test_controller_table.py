@@ -97,7 +97,9 @@ def test_toy_law_runs_in_every_mode_and_the_compiled_step_is_the_reference(toy_l
         assert type(env.law) is ToyPD and env.controller == "toy_pd"
         np.testing.assert_array_equal(env.delta, TOY_ROWS[robot.name].selection)
         assert env.nominal_gains == TOY_ROWS[robot.name].nominal_gains
-        assert env.action_space.shape == ((3,) if mode == "gains" else (env.model.nu,))
+        n = env.n_task
+        assert env.action_space.shape == {"gains": (3,), "impedance": (n,), "impedance_variable": (2 * n,)}.get(
+            mode, (env.model.nu,))
         rewards, observations, infos, terminated = _episode(env, mode)
         assert rewards.size == 15 and np.isfinite(rewards).all()
         assert not terminated   # the toy law holds every robot through the episode

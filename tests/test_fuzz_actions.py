@@ -20,9 +20,10 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import tt_envs
+from tt_envs.envs.options import ACTION_MODES
 
 ENV_IDS = sorted(tt_envs.ENV_IDS)
-MODES = ("gains", "residual", "torque")
+MODES = ACTION_MODES
 COMBOS = [(e, m) for e in ENV_IDS for m in MODES]
 FAST = settings(max_examples=100)
 
@@ -37,6 +38,8 @@ def env(env_id: str, mode: str):
 def entry_names(e) -> list[str]:
     if e.action_mode == "gains":
         return list(e.action_gains)
+    if e.action_mode.startswith("impedance"):
+        return list(e.axis_names)
     return [mujoco.mj_id2name(e.model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(e.model.nu)]
 
 
@@ -73,7 +76,7 @@ def test_a_bad_action_is_refused_naming_it_and_the_expected_entries(case):
     msg = str(err.value)
     assert "action" in msg and str(e.action_space.shape) in msg, msg
     assert all(name in msg for name in entry_names(e)), msg
-    assert ("motor" in msg) == (mode != "gains"), msg
+    assert ("motor" in msg) == (mode in ("residual", "torque")), msg
     assert e._k == k_before   # nothing ran
 
 

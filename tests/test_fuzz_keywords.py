@@ -31,7 +31,8 @@ VALID: dict[str, set[str]] = {
     "stroke_travel": set(), "hand_angle": {"negative"}, "episode_length": set(), "physics_dt": set(),
     "gain_decades": set(), "fk_tolerance": set(), "fk_max_iterations": set(), "steady_from": set(),
     "disturbance_amplitude": {"huge"}, "disturbance_frequency": {"huge"},  # unused unless disturbance="force"
-    "residual_scale": set(),
+    "residual_scale": set(), "torque_scale": set(),
+    "impedance": set(),  # a dict of parameters, and it needs an impedance action_mode (test_impedance.py)
     # numbers with no physical upper bound: any finite positive value is a valid choice
     "hold_after": {"huge"}, "agent_dt": {"huge"},  # agent_dt >= episode_length: one decision per episode
     "position_weight": {"huge"}, "force_weight": {"huge"}, "position_scale": {"huge"}, "force_scale": {"huge"},

@@ -110,7 +110,7 @@ def test_return_equals_metric_integral_with_default_agent_step():
 def test_divergence_terminates_with_flag_and_finite_observation():
     # Full motor torque with no controller spins the arm past max_joint_speed: a run-away simulation.
     # (A wall too stiff for the 1 ms explicit contact, 1e9 N/m, is now refused at the door.)
-    env = PlanarWallEnv(action_mode="torque", episode_length=2.0, force_limit=1e12)
+    env = PlanarWallEnv(action_mode="torque", torque_scale=150.0, episode_length=2.0, force_limit=1e12)
     obs, _ = env.reset(seed=0)
     for _ in range(100):
         obs, r, term, trunc, info = env.step(np.ones(3))

@@ -23,7 +23,8 @@ AGENT_DTS = (0.001, 0.02, 1.0, EPISODE)  # physics_dt, the default, a long step,
 #: Per robot and kind, (keywords, constant action value) of a run that stops. Over-force: the paper's
 #: gains and a limit of 10.5 N, which the contact transient crosses (planar 8 ms, PUMA 9 ms, platform
 #: 45 ms: inside an agent step at 20 ms, not at its end). A later over-force: the PUMA driven by a
-#: constant torque (0.3 of each motor's limit) into the wall, which it hits at 1.39 s above 50 N.
+#: constant torque (0.3 of each motor's limit: ``torque_scale`` at the limits) into the wall, which it hits
+#: at 1.39 s above 50 N.
 #: Diverging: full torques fling each robot past ``max_joint_speed``: the planar arm's raw torques at
 #: 15 ms, the platform's legs pulling in at 32 ms, the PUMA's raw torques (which reach the wall before
 #: 100 rad/s) past 5 rad/s at 34 ms.
@@ -31,10 +32,10 @@ RUNS = {
     ("planar", "over-force"): ({"force_limit": 10.5}, 0.0),
     ("puma", "over-force"): ({"force_limit": 10.5}, 0.0),
     ("stewart", "over-force"): ({"force_limit": 10.5}, 0.0),
-    ("puma", "over-force later"): ({"action_mode": "torque"}, 0.3),
+    ("puma", "over-force later"): ({"action_mode": "torque", "torque_scale": [300.0] * 3 + [60.0] * 3}, 0.3),
     ("planar", "diverging"): ({"action_mode": "torque", "gravity_compensation": False}, 1.0),
     ("puma", "diverging"): ({"action_mode": "torque", "gravity_compensation": False, "max_joint_speed": 5.0}, 1.0),
-    ("stewart", "diverging"): ({"action_mode": "torque"}, -1.0),
+    ("stewart", "diverging"): ({"action_mode": "torque", "torque_scale": 1000.0}, -1.0),
 }
 ENV_ID = {r.name: r.env_id for r in ROBOTS}
 #: The step ``info`` entries of the stop compared between the loops and the vector env, bit for bit.
@@ -238,7 +239,7 @@ def test_bad_success_criteria_are_refused_naming_them(bad):
 
 def test_a_stop_on_the_first_physics_step_counts_nothing():
     """The platform's legs pulled in at full force pass 1 m/s within the first physics step."""
-    env = gym.make("TargetTrack-Stewart-v0", action_mode="torque", max_joint_speed=1.0)
+    env = gym.make("TargetTrack-Stewart-v0", action_mode="torque", torque_scale=1000.0, max_joint_speed=1.0)
     env.reset(seed=0)
     _, r, terminated, truncated, info = env.step(-np.ones(env.action_space.shape))
     u = env.unwrapped
@@ -253,7 +254,8 @@ def test_a_stop_on_the_first_physics_step_counts_nothing():
 def test_a_force_stop_on_the_last_physics_step_terminates_with_nothing_left_to_charge():
     """The PUMA under a constant torque passes the force limit on physics step 1388; with the episode
     1389 steps long that is its last one: terminated, not truncated, and no time cut off."""
-    env = gym.make("TargetTrack-PUMA-v0", action_mode="torque", episode_length=1.389, agent_dt=0.1)
+    env = gym.make("TargetTrack-PUMA-v0", action_mode="torque", torque_scale=[300.0] * 3 + [60.0] * 3,
+                   episode_length=1.389, agent_dt=0.1)
     env.reset(seed=3)
     while True:
         _, r, terminated, truncated, info = env.step(np.full(env.action_space.shape, 0.3))

@@ -146,7 +146,8 @@ def test_observation_blocks_match_info_and_return_is_minus_the_error_integral():
 def test_divergence_terminates_with_flag_and_finite_observation():
     # Full motor torque with no controller spins the wrist past max_joint_speed: a run-away simulation.
     # (A wall too stiff for the 1 ms explicit contact, 1e9 N/m, is now refused at the door.)
-    env = PumaWallEnv(action_mode="torque", episode_length=2.0, force_limit=1e12)  # the force limit would end it
+    env = PumaWallEnv(action_mode="torque", torque_scale=[300.0] * 3 + [60.0] * 3, episode_length=2.0,
+                      force_limit=1e12)  # the force limit would end it
     obs, _ = env.reset(seed=0)
     for _ in range(100):
         obs, r, term, trunc, info = env.step(np.ones(6))

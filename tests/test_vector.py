@@ -18,6 +18,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import tt_envs
 from tt_envs.envs import sync
+from tt_envs.envs.options import ACTION_MODES
 from tt_envs.registry import ROBOTS
 from tt_envs.vector import SPIN_US, StepTeam, TargetTrackVectorEnv, max_threads
 
@@ -83,7 +84,7 @@ def run_both(robot, kwargs, mode=AutoresetMode.NEXT_STEP, *, seed=7, steps=STEPS
 
 
 @pytest.mark.parametrize("robot", ROBOTS, ids=[r.name for r in ROBOTS])
-@pytest.mark.parametrize("action_mode", ["gains", "residual", "torque"])
+@pytest.mark.parametrize("action_mode", ACTION_MODES)
 def test_batch_equals_single_envs(robot, action_mode):
     """Random actions, randomised scenarios, episodes of 5 steps: 16 steps of 3 envs see ends and resets."""
     kwargs = {**SHORT, "action_mode": action_mode, "randomize": True}

@@ -19,7 +19,7 @@ from gymnasium.envs.registration import registry as gym_registry
 
 from tt_envs.registry import ENV_IDS, ROBOTS
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 
 for _robot in ROBOTS:
     if _robot.env_id not in gym_registry:

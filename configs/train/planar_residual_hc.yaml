@@ -1,17 +1,17 @@
-# planar, action-space study, mode residual_hc: a * residual_scale (0.1 x each motor's torque limit) on top of the paper's hybrid control (HC); a = 0 is the paper's HC.
+# planar, action-space study, mode residual_hc, PPO: a * residual_scale (0.1 x each motor's torque limit) on top of the paper's hybrid control (HC); a = 0 is the paper's HC.
 # Written by scripts/make_action_space_configs.py (see its docstring); trained by `tt-curves train`,
 # 3 seeds on the PUMA, 1 on the planar arm, into models/action-spaces/planar_residual_hc/seedS.
-# Budget: 1000 episodes of 15 s simulated time for every mode (750000 agent steps of
-# 0.02 s): the same simulated experience, the measure of what a robot would spend. 1000 lets the 16
-# per-step runs (4 modes x 3 PUMA seeds + 4 planar) finish in about 90 min on the 2-core machine, two at a
-# time (7-13 min each, well under the 30-min limit). Held-out cost is logged every
-# 50 episodes and before training (eval.at_start): a learning curve only, never a model choice.
+# Budget: 1000 episodes of 15 s simulated time (750000 agent steps of 0.02 s), every mode
+# alike for PPO: the same simulated experience, the measure of what a robot would spend. Held-out
+# cost is logged every 50 episodes and before training (eval.at_start): a
+# learning curve only, never a model choice.
+# Algorithm: PPO.
 # Why these settings: one agent step (0.02 s) and observation for all per-step modes so that only the action differs;
 # learning_rate 0.0003 and log_std_init -2 were chosen by
 # `tt-curves search` on 16 validation scenarios of the training distribution (results/action-spaces/search.md;
 # the planar arm reuses the PUMA's choice); gamma 0.98 (a ~1 s horizon: the time scale of the tracking errors); VecNormalize on
-# observations and rewards. No reward_floor: an early end is charged the rest of the episode at the
-# worst-case cost rate, and a floor on the training reward would make ending early cheap again.
+# observations and rewards; reward_cap 10 (the bounded training reward: a step costs at most
+# 10 per simulated second, a stop that for every second it cut off; see the script).
 name: planar_residual_hc
 env_id: TargetTrack-Planar-v0
 env_kwargs:
@@ -33,3 +33,4 @@ seed: 0
 normalize: {norm_obs: true, norm_reward: true}
 eval: {heldout: planar, eval_freq: 37500, at_start: true}
 checkpoint_freq: 37500
+reward_cap: 10.0

@@ -11,8 +11,10 @@
 # memory); gamma 0.95 (a ~1 s horizon: the force loop's settling time); log_std_init
 # -1.5 (std 0.22 in action units = 0.22 decades of exploration: larger noise alone
 # costs more than a schedule can win); VecNormalize on observations (SI quantities of very different
-# scales) and rewards; reward_floor -20 (training only) keeps a rare diverged step (-100) from swamping
-# the reward statistics. Settings were chosen before training, from the oracle's time scales, not on
+# scales) and rewards; reward_cap 20 (training only, per simulated second) bounds a stop's charge at 20 per
+# second it cut off: a rare stop does not swamp the reward statistics, and stopping stays dearer than
+# finishing (the models in models/ were trained with 0.4's reward_floor -20). Settings were chosen
+# before training, from the oracle's time scales, not on
 # the held-out set, which is only evaluated (a learning curve; model.zip is the final model).
 # Budget: 300000 agent steps = 1250 episodes (the limit is 30 min here).
 name: stewart_stationary_schedule
@@ -41,4 +43,4 @@ seed: 0
 normalize: {norm_obs: true, norm_reward: true}
 eval: {heldout: stewart, eval_freq: 75000}
 checkpoint_freq: 50000
-reward_floor: -20.0
+reward_cap: 20.0

@@ -30,6 +30,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from tt_envs.control.impedance import IMPEDANCE_OFF, IMPEDANCE_PARALLEL, IMPEDANCE_SERIAL, ImpedanceConfig
 from tt_envs.control.table import Controller, ControllerSpec, JacobianKind
 from tt_envs.envs import adapt
 from tt_envs.envs.buffers import PythonStepRecord, StepBuffers
@@ -100,6 +101,45 @@ that comes later costs less than one that comes sooner. ``termination_cost_rate=
 safety_penalty=100, divergence_penalty=100`` restores the charge before version 0.2 (the pose
 bound's divergence stays).
 """
+#: The rest of the ``## Action Space`` section every robot shares (after its gains paragraph's ``That is
+#: action_mode="gains" (the default).``), formatted with the robot's own values.
+ACTION_MODES_DOC = """\
+``"residual"``: ``Box(-1, 1, (nu,), float32)``, one entry per motor ({motors}): the nominal law's
+output plus ``a * residual_scale`` (default 0.1 x each motor's torque limit, ``env.unwrapped.residual_scale``).
+
+``"torque"``: ``Box(-1, 1, (nu,), float32)``, the motor torques ``a * torque_scale`` plus the gravity
+compensation ``g(q)`` the laws use, as robosuite's joint torque controller, and no inner controller
+(``a = 0`` holds the arm; ``baselines.policies.ScriptedPolicy`` computes HC's or TT's torques in this
+mode). ``torque_scale`` defaults to ``nominal_torque_scale`` = ``{torque_scale}``: each motor's 99th
+percentile of what the nominal controller adds to ``g(q)`` on the nominal scenario, halved until SB3's
+first exploration (per-step Gaussian actions of std 0.135) finishes 19 of 20 nominal episodes
+(``tt_envs.envs.scales``). The motors still clamp at ``torque_limit``. ``gravity_compensation=False``:
+the raw torques ``a * torque_scale``, whose default is then the torque limit.
+
+``"impedance"``: ``Box(-1, 1, ({n},), float32)``, a task-space impedance action (robosuite's OSC and
+Isaac Lab's operational-space controller, ``impedance_mode="fixed"``). Each agent step moves the tool's
+target pose ``X^t`` by ``a * speed * agent_dt`` per task axis {axes} (``linear_speed`` m/s,
+``angular_speed`` rad/s; ``env.unwrapped.impedance_step``); it starts at the start pose, so the zero
+action holds it. In the 1 kHz loop a spring-damper pulls the tool to the target: ``w = kp (X^t - X^a) -
+kd V^a`` with ``kd = 2 damping_ratio sqrt(kp)``, and {form} No inner law runs: the contact force comes
+from where the agent puts the target relative to the surface. ``"impedance_variable"``: ``Box(-1, 1,
+({n2},), float32)``, the same {n} target moves and then one stiffness per axis, ``kp_i = kp *
+10 ** (a_i kp_decades)`` (robosuite's ``variable_kp``). Defaults (``impedance`` keyword,
+``tt_envs.control.impedance.ImpedanceConfig``): ``kp`` {kp:g} 1/s^2, ``kp_decades`` {kp_decades:g},
+``damping_ratio`` {damping_ratio:g}, ``linear_speed`` {linear_speed:g} m/s, ``angular_speed``
+{angular_speed:g} rad/s.
+
+The gains, residual, torque or target move are held for one agent step (``agent_dt``); ``agent_dt =
+episode_length`` gives one decision per episode (episode-level gain tuning).
+"""
+#: What the impedance law does with ``w`` on each form (``ACTION_MODES_DOC``'s ``{form}``).
+IMPEDANCE_FORMS_DOC = {
+    "serial": "the motors apply ``g(q) + J^T Lambda w`` with the task-space inertia ``Lambda = (J M^-1 "
+              "J^T)^-1`` (``M`` from MuJoCo every physics step): Khatib's operational-space form.",
+    "parallel": "the legs apply ``g + J^-T (Lambda w)``: the wrench ``Lambda w`` carried through the inverse "
+                "Jacobian's transpose (a solve with ``J^-1``, no forward Jacobian), ``Lambda`` the "
+                "platform's own mass and principal inertia (constant).",
+}
 #: The ``## Success`` section every robot shares, formatted with the robot's default SuccessCriteria.
 SUCCESS = """\
 At the episode's end ``episode_metrics`` also holds what force-control benchmarks report beside a
@@ -254,8 +294,27 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         if not (model.actuator_ctrllimited.all() and model.nu > 0):
             raise RuntimeError("every actuator needs a ctrlrange: torque and residual actions scale with it")
         self.torque_limit = np.abs(model.actuator_ctrlrange).max(axis=1)
-        checked = self._check_residual_scale(opts.residual_scale, model.nu, self.torque_limit)
+        checked = self._check_motor_scale("residual_scale", opts.residual_scale, model.nu, self.torque_limit)
         self.residual_scale = RESIDUAL_FRACTION * self.torque_limit if checked is None else checked
+        #: ``"torque"`` mode: N m (N) per unit action. With gravity compensation its default is the robot's
+        #: ``nominal_torque_scale`` (what the nominal controller adds to ``g(q)``); without, the agent must
+        #: also hold the arm up, so each motor's whole range.
+        checked = self._check_motor_scale("torque_scale", opts.torque_scale, model.nu, self.torque_limit)
+        if checked is not None:
+            self.torque_scale = checked
+        elif self.gravity_compensation and self.nominal_torque_scale:
+            self.torque_scale = np.minimum(np.asarray(self.nominal_torque_scale, dtype=float), self.torque_limit)
+        else:
+            self.torque_scale = self.torque_limit.copy()
+        #: The impedance modes' parameters, the target's largest move per agent step on each task axis
+        #: (``linear_speed`` or ``angular_speed`` x ``agent_dt``) and the law's form (``control/impedance.py``).
+        self.impedance = ImpedanceConfig.of(opts.impedance, self.impedance_defaults)
+        speeds = [self.impedance.linear_speed if name in ("x", "y", "z") else self.impedance.angular_speed
+                  for name in self.axis_names]
+        self.impedance_step = np.asarray(speeds, dtype=float) * self.agent_dt
+        self.impedance_kind_id = (IMPEDANCE_OFF if not self.action_mode.startswith("impedance") else
+                                  IMPEDANCE_PARALLEL if self.impedance_form == "parallel" else IMPEDANCE_SERIAL)
+        self.task_inertia = np.asarray(self._task_inertia(), dtype=float)
         self.max_amplitude = float(max_amplitude)
         self._init_scenarios(offset_range)
         self.render_mode = opts.render_mode
@@ -269,6 +328,19 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
     #: Largest distance (m) between two points the tool can reach: bounds the translation error
     #: (set by each robot; see :meth:`_worst_cost_rate`).
     workspace_diameter: float = math.nan
+    #: ``"torque"`` mode's default ``torque_scale`` (N m or N per unit action, per motor), derived from the
+    #: nominal controller: each motor's 99th percentile of ``|tau - g(q)|`` over the nominal scenario (what
+    #: the law adds to gravity compensation while it tracks and presses), rounded up to two significant
+    #: digits. ``tt_envs.envs.scales.derive_torque_scale`` recomputes it; a test holds the two equal.
+    #: Empty (a robot not yet measured): the torque limit.
+    nominal_torque_scale: tuple[float, ...] = ()
+    #: How the impedance modes turn the spring into torques (``tt_envs.control.impedance``): ``"serial"``
+    #: (``J^T`` and the task inertia from ``M``) or ``"parallel"`` (the inverse Jacobian).
+    impedance_form: str = "serial"
+    #: What the motors are, for the docs (``"6 joint torques"``).
+    motor_description: str = "motor torques"
+    #: The robot's own defaults of the impedance parameters (``ImpedanceConfig``'s keys).
+    impedance_defaults: Mapping[str, float] = MappingProxyType({})
 
     def _pose_bound(self) -> float:
         """``hypot(workspace_diameter, pi)`` over the position-controlled axes (m and rad): the largest
@@ -351,6 +423,14 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         heading = "    ## Episode End\n"
         if heading in doc and "Ending early never pays" not in doc:
             doc = doc.replace(heading, heading + textwrap.indent(EPISODE_END, "    "), 1)
+        marker = '    That is ``action_mode="gains"`` (the default).\n'
+        if marker in doc and "``\"impedance\"``: ``Box" not in doc:
+            cfg = ImpedanceConfig.of(None, cls.impedance_defaults)
+            text = ACTION_MODES_DOC.format(
+                motors=cls.motor_description, torque_scale=list(cls.nominal_torque_scale), n=len(cls.axis_names),
+                n2=2 * len(cls.axis_names), axes="``[" + ", ".join(cls.axis_names) + "]``",
+                form=IMPEDANCE_FORMS_DOC[cls.impedance_form], **{k: getattr(cfg, k) for k in ImpedanceConfig.keys()})
+            doc = doc.replace(marker, marker + "\n" + textwrap.indent(text, "    "), 1)
         heading = "    ## Success\n"
         if heading in doc and "| position_in_tolerance |" not in doc:
             criteria = SuccessCriteria.of(None, cls.position_tolerance)
@@ -425,17 +505,23 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         return out
 
     @staticmethod
-    def _check_residual_scale(value: Any, nu: int, torque_limit: np.ndarray) -> np.ndarray | None:
+    def _check_motor_scale(name: str, value: Any, nu: int, torque_limit: np.ndarray) -> np.ndarray | None:
+        """A per-motor scale keyword (``residual_scale``, ``torque_scale``): None, one number or ``nu``."""
         if value is None:
-            return None  # resolved against torque_limit by the caller
+            return None  # resolved by the caller
         items = np.atleast_1d(np.asarray(value, dtype=object))
         if items.ndim != 1 or items.size not in (1, nu) or not all(is_real(v) for v in items):
-            raise ValueError(f"residual_scale={value!r} must be None, a number > 0 or {nu} numbers > 0 (N m or N)")
+            raise ValueError(f"{name}={value!r} must be None, a number > 0 or {nu} numbers > 0 (N m or N)")
         arr = np.broadcast_to(items.astype(float), (nu,)).copy()
         if not np.isfinite(arr).all() or (arr <= 0).any() or (arr > torque_limit).any():
-            raise ValueError(f"residual_scale={value!r} must be > 0 and at most each motor's torque limit "
-                             f"{torque_limit.tolist()} (a larger residual only saturates the motor)")
+            raise ValueError(f"{name}={value!r} must be > 0 and at most each motor's torque limit "
+                             f"{torque_limit.tolist()} (a larger one only saturates the motor)")
         return arr
+
+    def _task_inertia(self) -> np.ndarray:
+        """The parallel impedance form's task inertia (per axis, kg and kg m^2); a serial arm computes its
+        own from ``M`` every physics step, so the default is ones (unused)."""
+        return np.ones(self.n_task)
 
     # ------------------------------------------------------------ observation
     def _observation_layout(self) -> list[tuple[str, int, str]]:
@@ -454,7 +540,8 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
             ("phase", 3, "sin, cos of the trajectory phase; elapsed fraction t / episode_length"),
             ("task", 3, "the commanded task: desired force (N), trajectory amplitude (m), period (s)"),
             ("action", len(self._last_action), "gains mode: log10(K / K0) of each action gain (= action * "
-             "gain_decades); residual and torque modes: the last action"),
+             "gain_decades); residual and torque modes: the last action; impedance modes: the target's offset "
+             "X^t - X^a, then (variable) the last stiffness action"),
         ] + ([("adapt", adapt.SIZE, "filtered force error (N) and rate (N/s), tracking error, log10 stiffness "
                                     "estimate / nominal, contact fraction (envs/adapt.py)")]
              if self.adaptation_obs else []) + \
@@ -467,6 +554,11 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         """What an action is, for error messages: its shape and what each entry drives."""
         if self.action_mode == "gains":
             entries = f"one entry per gain {list(self.action_gains)}"
+        elif self.action_mode.startswith("impedance"):
+            axes = list(self.axis_names)
+            entries = (f"one target move per task axis {axes}" +
+                       (f", then one stiffness per axis {axes}" if self.action_mode == "impedance_variable" else "") +
+                       f" ({self.action_mode} mode)")
         else:
             motors = [mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or str(i) for i in range(self.n_u)]
             entries = f"one entry per motor {motors} ({self.action_mode} mode)"
@@ -516,6 +608,11 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         if self._rec is None:
             self._build_step()
         self._refresh_task_state()
+        # The impedance target starts at the start pose: the zero action holds it.
+        self._imp_target[:] = self._x
+        self._imp_err[:] = 0.0
+        self._imp_kp[:] = self.impedance.kp
+        self._imp_kd[:] = 2.0 * self.impedance.damping_ratio * np.sqrt(self.impedance.kp)
         adapt.adapt_reset(self._adapt_state, self._adapt_hist, self._adapt_coef, self._tool_pos,
                           self._surface_normal0)
         self._F[:] = 0.0

@@ -94,11 +94,22 @@ class StepBuffers:
         self._noise = z("sensor.noise", (N, n))
         self._bias = z("sensor.bias", n)
         # What the action adds to (residual) or replaces (torque) the law's output.
-        self._law_on = self.action_mode != "torque"
+        impedance = self.action_mode.startswith("impedance")
+        self._law_on = self.action_mode not in ("torque", "impedance", "impedance_variable")
         self._tau_offset = z("act.tau_offset", nu)
         self._tau_script = np.zeros(nu)
         self._gain_log10 = z("act.log10", len(self.action_gains))
-        k_act = len(self.action_gains) if self.action_mode == "gains" else nu
+        # The impedance modes' state (tt_envs.control.impedance): target pose, its error, stiffness, damping.
+        self._imp_target, self._imp_err = z("act.target", n), z("act.target_err", n)
+        self._imp_kp, self._imp_kd = z("act.kp", n), z("act.kd", n)
+        self._imp_w, self._imp_work = z("act.w", n), z("act.imp_work", (2 * n, n))
+        self._imp_MinvJT = z("act.MinvJT", (n, model.nv))
+        if self.action_mode == "gains":
+            k_act = len(self.action_gains)
+        elif impedance:
+            k_act = n if self.action_mode == "impedance" else 2 * n
+        else:
+            k_act = nu
         self._last_action = z("act.a", k_act)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(k_act,), dtype=np.float32)
         self._obs_layout = self._observation_layout()
@@ -178,11 +189,16 @@ class StepBuffers:
                      log10=self._gain_log10,
                      gain_index=np.array([law.gain_names.index(g) for g in self.action_gains], dtype=np.int64),
                      nominal=np.array([self.nominal_gains[g] for g in law.gain_names]),
-                     decades=float(self.gain_decades),
+                     decades=float(self.impedance.kp_decades if self.action_mode == "impedance_variable" else
+                                   self.gain_decades),
                      rate_step=-1.0 if self.gain_rate_limit is None else float(self.gain_rate_limit * self.agent_dt),
                      scale=(np.zeros(self.n_u) if gains_mode else
-                            self.residual_scale if self.action_mode == "residual" else self.torque_limit),
-                     tau_offset=self._tau_offset)
+                            self.residual_scale if self.action_mode == "residual" else
+                            self.impedance_step if self.action_mode.startswith("impedance") else self.torque_scale),
+                     tau_offset=self._tau_offset, impedance_kind=int(self.impedance_kind_id),
+                     target=self._imp_target, target_err=self._imp_err, kp=self._imp_kp, kd=self._imp_kd,
+                     kp0=np.full(self.n_task, self.impedance.kp), damping_ratio=float(self.impedance.damping_ratio),
+                     inertia=self.task_inertia, MinvJT=self._imp_MinvJT, w=self._imp_w, imp_work=self._imp_work)
         st = TaskStep(x=self._x, v=self._v, J=self._J, g=self._g, tool_pos=self._tool_pos,
                     tool_vel=self._tool_vel, x_d=self._x_d, v_d=self._v_d, X_e=self._X_e, V_e=self._V_e, F=self._F,
                     F_e=self._F_e, F_meas=self._F_meas, F_e_meas=self._F_e_meas, normal=self._normal, v_t=self._v_t,

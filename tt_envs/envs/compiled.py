@@ -44,7 +44,7 @@ from tt_envs.jit import as_python, cache_root, file_digest, njit, source_digest
 from tt_envs.tasks.kernels import phase_angle
 
 #: ``act.mode`` of each ``action_mode`` keyword value.
-ACTION_MODE_IDS = {"gains": 0, "residual": 1, "torque": 2}
+ACTION_MODE_IDS = {"gains": 0, "residual": 1, "torque": 2, "impedance": 3, "impedance_variable": 4}
 
 
 class CompiledStep(NamedTuple):
@@ -92,10 +92,18 @@ def _observe(mj, st, task, act, out, log, cfg, ad) -> None:
     for j in range(3):
         obs[i + 3 + j] = task.command[j]
     i += 6
-    src = act.log10 if act.mode == 0 else act.a
-    for j in range(src.size):
-        obs[i + j] = src[j]
-    i += src.size
+    if act.mode >= 3:  # impedance: the spring's extension X^t - X^a, then the stiffness part of the action
+        e = act.target_err
+        for j in range(e.size):
+            obs[i + j] = e[j]
+        for j in range(e.size, act.a.size):
+            obs[i + j] = act.a[j]
+        i += act.a.size
+    else:
+        src = act.log10 if act.mode == 0 else act.a
+        for j in range(src.size):
+            obs[i + j] = src[j]
+        i += src.size
     if ad.on:
         for j in range(ad.size):
             obs[i + j] = ad.state[j]
@@ -122,7 +130,7 @@ def observe(rec) -> None:
 def apply_action(act, law) -> None:
     """What ``act.a`` (already checked and clipped) drives: gains ``K0 10^(a decades)`` (moving at most
     ``rate_step`` decades per agent step when that is >= 0), a residual torque ``a scale`` on top of the
-    law, or the motor torque ``a scale`` alone."""
+    law, the motor torque ``a scale`` alone, or the impedance target (and stiffness)."""
     a = act.a
     if act.mode == 0:
         for i in range(a.size):
@@ -133,6 +141,16 @@ def apply_action(act, law) -> None:
                 act.log10[i] = min(max(a[i] * act.decades, now - act.rate_step), now + act.rate_step)
             j = act.gain_index[i]
             law.gains[j] = act.nominal[j] * 10.0 ** act.log10[i]
+    elif act.mode >= 3:
+        # The target moves by at most ``scale`` (speed x agent_dt) per axis; the variable variant's second
+        # half sets the stiffness, log-scaled about kp0.
+        n = act.target.size
+        for i in range(n):
+            act.target[i] += a[i] * act.scale[i]
+        if act.mode == 4:
+            for i in range(n):
+                act.kp[i] = act.kp0[i] * 10.0 ** (a[n + i] * act.decades)
+                act.kd[i] = 2.0 * act.damping_ratio * math.sqrt(act.kp[i])
     else:
         for i in range(a.size):
             act.tau_offset[i] = a[i] * act.scale[i]

@@ -24,7 +24,8 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic, overload
 
-__all__ = ["MjFunctions", "addresses", "call_void", "mj_apply_ft", "mj_jac_site", "mj_step1", "mj_step2"]
+__all__ = ["MjFunctions", "addresses", "call_void", "mj_apply_ft", "mj_jac_site", "mj_solve_m", "mj_step1",
+           "mj_step2"]
 
 
 def _libmujoco() -> ctypes.CDLL:
@@ -45,6 +46,8 @@ _step2 = ctypes.CFUNCTYPE(None, _I64, _I64)(("mj_step2", _lib))
 _apply_ft = ctypes.CFUNCTYPE(None, _I64, _I64, _I64, _I64, _I64, _I32, _I64)(("mj_applyFT", _lib))
 # mj_jacSite(m, d, jacp, jacr, site)
 _jac_site = ctypes.CFUNCTYPE(None, _I64, _I64, _I64, _I64, _I32)(("mj_jacSite", _lib))
+# mj_solveM(m, d, x, y, n): x = M^-1 y for n vectors, with the factorisation mj_step1 made
+_solve_m = ctypes.CFUNCTYPE(None, _I64, _I64, _I64, _I64, _I32)(("mj_solveM", _lib))
 
 
 class MjFunctions(NamedTuple):
@@ -54,14 +57,16 @@ class MjFunctions(NamedTuple):
     step2: int
     apply_ft: int
     jac_site: int
+    solve_m: int
 
 
 def addresses() -> MjFunctions:
-    """This process's addresses of ``mj_step1``, ``mj_step2``, ``mj_applyFT`` and ``mj_jacSite``."""
+    """This process's addresses of ``mj_step1``, ``mj_step2``, ``mj_applyFT``, ``mj_jacSite`` and ``mj_solveM``."""
     def at(fn: Any) -> int:
         return ctypes.cast(fn, ctypes.c_void_p).value
 
-    return MjFunctions(step1=at(_step1), step2=at(_step2), apply_ft=at(_apply_ft), jac_site=at(_jac_site))
+    return MjFunctions(step1=at(_step1), step2=at(_step2), apply_ft=at(_apply_ft), jac_site=at(_jac_site),
+                        solve_m=at(_solve_m))
 
 
 @intrinsic
@@ -106,6 +111,12 @@ def mj_jac_site(mj: Any, jacp: np.ndarray, jacr: np.ndarray, site: int) -> None:
     _jac_site(mj.m, mj.d, jacp.ctypes.data, jacr.ctypes.data, site)
 
 
+def mj_solve_m(mj: Any, x: np.ndarray, y: np.ndarray, n: int) -> None:
+    """``mj_solveM``: ``x = M^-1 y`` for the ``n`` rows of ``y`` (each ``nv`` long), with the factorisation of
+    ``M`` that ``mj_step1`` (``mj_forward``) left in ``mjData``."""
+    _solve_m(mj.m, mj.d, x.ctypes.data, y.ctypes.data, n)
+
+
 @overload(mj_step1)
 def _mj_step1(mj):  # noqa: ANN001, ANN202 (numba matches these names against the impl)
     return lambda mj: call_void(mj.fn.step1, (mj.m, mj.d))
@@ -128,4 +139,11 @@ def _mj_apply_ft(mj, force, torque, point, body, qfrc):  # noqa: ANN001, ANN202
 def _mj_jac_site(mj, jacp, jacr, site):  # noqa: ANN001, ANN202
     def impl(mj, jacp, jacr, site):  # noqa: ANN001, ANN202
         call_void(mj.fn.jac_site, (mj.m, mj.d, jacp.ctypes.data, jacr.ctypes.data, np.int32(site)))
+    return impl
+
+
+@overload(mj_solve_m)
+def _mj_solve_m(mj, x, y, n):  # noqa: ANN001, ANN202
+    def impl(mj, x, y, n):  # noqa: ANN001, ANN202
+        call_void(mj.fn.solve_m, (mj.m, mj.d, x.ctypes.data, y.ctypes.data, np.int32(n)))
     return impl

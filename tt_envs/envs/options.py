@@ -20,7 +20,7 @@ from typing import Any
 from tt_envs.validation import is_integer
 
 #: ``action_mode`` values: what the action drives (see the robots' Action Space sections).
-ACTION_MODES = ("gains", "residual", "torque")
+ACTION_MODES = ("gains", "residual", "torque", "impedance", "impedance_variable")
 INNER_LOOPS = ("compiled", "python")
 #: Finest physics step (s) and longest episode (physics steps): the per-step episode log is preallocated.
 MIN_PHYSICS_DT = 1e-5
@@ -46,10 +46,19 @@ class SharedOptions:
     physics_dt: float = _opt(0.001, "s")
     agent_dt: float = _opt(0.02, "s, a whole multiple of ``physics_dt``; ``episode_length`` (or more) gives one "
                                  "decision per episode")
-    action_mode: str = _opt("gains", 'also ``"residual"``, ``"torque"`` (see Action Space)')
+    action_mode: str = _opt("gains", 'also ``"residual"``, ``"torque"``, ``"impedance"``, ``"impedance_variable"`` '
+                                     '(see Action Space)')
     gain_decades: float = _opt(1.0, "decades of gain per unit action")
     residual_scale: float | None = _opt(None, "N m (N) per unit residual action; ``None``: 0.1 x each motor's "
                                               "torque limit")
+    torque_scale: float | None = _opt(None, '``"torque"`` mode: N m (N) per unit action; ``None``: the robot\'s '
+                                            "``nominal_torque_scale`` (derived from the nominal controller's torques, "
+                                            "see Action Space) with gravity compensation, each motor's torque limit "
+                                            "without")
+    impedance: dict[str, float] | None = _opt(None, "impedance modes: overrides of ``kp``, ``kp_decades``, "
+                                                    "``damping_ratio``, ``linear_speed``, ``angular_speed`` "
+                                                    "(``tt_envs.control.impedance.ImpedanceConfig``; see Action "
+                                                    "Space)")
     randomize: bool | str | dict[str, Any] = _opt(False, "``True`` (default ranges), a scenario family "
                                                          '(``"stiffness_patches"``, ...; ``tt_envs.families``) or a '
                                                          "dict of ranges (see Randomisation)")
@@ -67,7 +76,7 @@ class SharedOptions:
                                                      "ends early (force limit, divergence); ``None``: the worst-case "
                                                      "rate ``env.unwrapped.worst_cost_rate`` (see Episode End)")
     gravity_compensation: bool = _opt(True, '``"torque"`` mode: add the env\'s gravity torques ``g(q)`` to ``a * '
-                                            'torque_limit`` (so ``a = 0`` holds the arm); ``False``: raw torques')
+                                            'torque_scale`` (so ``a = 0`` holds the arm); ``False``: raw torques')
     success: dict[str, float] | None = _opt(None, "overrides of the success criteria (``force_band``, "
                                                   "``overforce_margin``, ``position_tolerance``, ``min_fraction``; "
                                                   "see Success)")
@@ -115,6 +124,13 @@ class SharedOptions:
         if not self.gravity_compensation and self.action_mode != "torque":
             raise ValueError(f"gravity_compensation=False needs action_mode='torque' (got {self.action_mode!r}): the "
                              "laws of the other modes always add g(q), as the paper's do")
+        if self.impedance is not None:
+            if not self.action_mode.startswith("impedance"):
+                raise ValueError(f"impedance={self.impedance!r} is for action_mode='impedance' or "
+                                 f"'impedance_variable' (got {self.action_mode!r})")
+            from tt_envs.control.impedance import ImpedanceConfig
+
+            ImpedanceConfig.of(self.impedance)  # names the bad key or value
         if not isinstance(self.adaptation_obs, bool):
             raise ValueError(f"adaptation_obs={self.adaptation_obs!r} must be True or False")
         if not is_integer(self.obs_history) or not 0 <= self.obs_history <= MAX_OBS_HISTORY:

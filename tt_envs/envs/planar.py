@@ -86,16 +86,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     are ``K = K0 * 10 ** (a * gain_decades)``: ``a = 0`` is exactly the nominal controller.
     Non-finite actions or a wrong shape raise ``ValueError``; values outside [-1, 1] are clipped.
 
-    That is ``action_mode="gains"`` (the default). ``"residual"``: ``Box(-1, 1, (nu,), float32)``,
-    one entry per motor (3 joint torques): the nominal law's output plus ``a * residual_scale``
-    (default 0.1 x each motor's torque limit, ``env.unwrapped.residual_scale``). ``"torque"``:
-    ``a * torque_limit`` (``env.unwrapped.torque_limit``) plus the gravity compensation ``g(q)`` the
-    laws use, as robosuite's joint torque controller (``a = 0`` holds the arm, and the reachable
-    torques are ``g(q) +- torque_limit``, clamped by the motors; ``gravity_compensation=False``: the
-    raw torques), and no inner controller
-    (``baselines.policies.ScriptedPolicy`` computes HC's or TT's torques in this mode).
-    The gains, residual or torque are held for one agent step (``agent_dt``); ``agent_dt =
-    episode_length`` gives one decision per episode (episode-level gain tuning).
+    That is ``action_mode="gains"`` (the default).
 
     ## Observation Space
     ``Box(-inf, inf, (33 + k,), float32)`` (k = action size); blocks in order (``env.unwrapped.observation_layout``):
@@ -186,6 +177,8 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     #: Success tolerance on ||S X_e|| (m, rad): paper TT and HC keep 90 % of the nominal episode within
     #: 0.3 mm and 0.5 mm; 5 mm leaves room for the randomised scenarios.
     position_tolerance = 0.005
+    nominal_torque_scale = (2.3, 4.9, 0.0019)  # derive_torque_scale (envs/scales.py)
+    motor_description = "3 joint torques"
     marker_offset = np.array([0.0, 0.0, 0.1])  # above the arm and the wall for the top-down camera
 
     def __init__(

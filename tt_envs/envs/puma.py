@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from importlib import resources
+from types import MappingProxyType
 from typing import Any, NamedTuple
 
 import mujoco
@@ -149,16 +150,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     are ``K = K0 * 10 ** (a * gain_decades)``: ``a = 0`` is exactly the nominal controller.
     Non-finite actions or a wrong shape raise ``ValueError``; values outside [-1, 1] are clipped.
 
-    That is ``action_mode="gains"`` (the default). ``"residual"``: ``Box(-1, 1, (nu,), float32)``,
-    one entry per motor (6 joint torques): the nominal law's output plus ``a * residual_scale``
-    (default 0.1 x each motor's torque limit, ``env.unwrapped.residual_scale``). ``"torque"``:
-    ``a * torque_limit`` (``env.unwrapped.torque_limit``) plus the gravity compensation ``g(q)`` the
-    laws use, as robosuite's joint torque controller (``a = 0`` holds the arm, and the reachable
-    torques are ``g(q) +- torque_limit``, clamped by the motors; ``gravity_compensation=False``: the
-    raw torques), and no inner controller
-    (``baselines.policies.ScriptedPolicy`` computes HC's or TT's torques in this mode).
-    The gains, residual or torque are held for one agent step (``agent_dt``); ``agent_dt =
-    episode_length`` gives one decision per episode (episode-level gain tuning).
+    That is ``action_mode="gains"`` (the default).
 
     ## Observation Space
     ``Box(-inf, inf, (60 + k,), float32)`` (k = action size); blocks in order (``env.unwrapped.observation_layout``):
@@ -237,6 +229,12 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     #: Success tolerance on ||S X_e|| (m, rad): paper TT keeps 90 % of the nominal episode within 1.6 mm,
     #: HC within 0.1 mm; 5 mm leaves room for the randomised scenarios.
     position_tolerance = 0.005
+    nominal_torque_scale = (3.2, 6.7, 4.5, 0.061, 0.46, 0.0041)  # derive_torque_scale (envs/scales.py)
+    motor_description = "6 joint torques"
+    # The arm is heavy (task inertia ~21 kg along the force axis x at the start pose): robosuite's kp = 150
+    # makes a 3 kN/m spring there, and the target's random walk under SB3's first exploration (~2 cm over an
+    # episode) presses past the force limit in 3 of 10 episodes. kp = 50 is ~1 kN/m (20 of 20 finish).
+    impedance_defaults = MappingProxyType({"kp": 50.0})
 
     def __init__(
         self,

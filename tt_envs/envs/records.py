@@ -92,6 +92,20 @@ class ActionState(NamedTuple):
     rate_step: float
     scale: Array
     tau_offset: Array
+    #: The impedance modes (``tt_envs.control.impedance``): which form (``IMPEDANCE_*``), the target pose,
+    #: its error ``X^t - X^a`` (observed), per-axis ``kp``, ``kd`` and the centre ``kp0``, the damping
+    #: ratio, the task inertia (the parallel form's), ``M^-1 J^T`` (the serial form's, n x nv) and scratch.
+    impedance_kind: int
+    target: Array
+    target_err: Array
+    kp: Array
+    kd: Array
+    kp0: Array
+    damping_ratio: float
+    inertia: Array
+    MinvJT: Array
+    w: Array
+    imp_work: Array
 
 
 class TaskStep(NamedTuple):

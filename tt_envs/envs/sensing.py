@@ -75,7 +75,7 @@ class Sensing:
         hooks and the same force-sensor sample) and advances the law's integrator by one physics step,
         so a policy acting every physics step reproduces the inner controller. A copy is returned.
         """
-        if self._law_on:
+        if self.action_mode != "torque":
             raise RuntimeError("scripted_torque() is for action_mode='torque', where the env runs no law itself")
         if self._out.ended[0]:  # truncated, stopped, or not started
             raise RuntimeError("scripted_torque() needs a running episode: call reset() first")
@@ -89,11 +89,11 @@ class Sensing:
 
     def torque_action(self, tau: np.ndarray) -> np.ndarray:
         """The ``"torque"``-mode action that makes the motors apply ``tau`` now: ``(tau - g(q)) /
-        torque_limit`` with gravity compensation (``g`` as sensed by the last :meth:`scripted_torque`
-        or physics step), ``tau / torque_limit`` without; clipped to [-1, 1]."""
-        if self._law_on:
+        torque_scale`` with gravity compensation (``g`` as sensed by the last :meth:`scripted_torque`
+        or physics step), ``tau / torque_scale`` without; clipped to [-1, 1]."""
+        if self.action_mode != "torque":
             raise RuntimeError("torque_action() is for action_mode='torque'")
         tau = np.asarray(tau, dtype=float)
         if self.gravity_compensation:
             tau = tau - self._g
-        return np.clip(tau / self.torque_limit, -1.0, 1.0)
+        return np.clip(tau / self.torque_scale, -1.0, 1.0)

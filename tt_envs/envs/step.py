@@ -9,9 +9,10 @@ hook names are placeholders.
 
 import math
 
+from tt_envs.control.impedance import IMPEDANCE_SERIAL, osc_parallel_into, osc_serial_into, spring_into
 from tt_envs.envs.adapt import adapt_push, adapt_update
 from tt_envs.envs.compiled import BADQACC, STOP_DIVERGED, STOP_FORCE, _observe, apply_action, finish_step
-from tt_envs.envs.mjc import mj_apply_ft, mj_step1, mj_step2
+from tt_envs.envs.mjc import mj_apply_ft, mj_solve_m, mj_step1, mj_step2
 from tt_envs.envs.sync import ASLEEP, STOPPED, claim, enter, leave, publish, wait_for_work, wait_idle
 from tt_envs.jit import njit
 from tt_envs.tasks.kernels import (
@@ -60,6 +61,8 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
     force_dir, dist_dir, command = task.force_dir, task.dist_dir, task.command
     terrain_on, series_on = task.family_on[0], task.family_on[1]
     ad_on, ad_state, ad_coef, normal0 = ad.on, ad.state, ad.coef, ad.normal0
+    imp_kind, target, target_err, kp, kd = act.impedance_kind, act.target, act.target_err, act.kp, act.kd
+    inertia, MinvJT, imp_w, imp_work = act.inertia, act.MinvJT, act.w, act.imp_work
     n = delta.size
     nu = tau.size
     t = out_t[0]
@@ -106,6 +109,14 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
             adapt_update(ad_state, ad_coef, force_dir, F_d, F_meas, X_e, tool_pos, normal0)
         if law_on:
             law_kernel(law, J, X_e, V_e, F_e_meas, F_d, g, dt, delta, tau)
+        elif imp_kind != 0:
+            pose_error(rob, target, x, target_err)
+            spring_into(kp, kd, target_err, v, imp_w)
+            if imp_kind == IMPEDANCE_SERIAL:
+                mj_solve_m(mj, MinvJT, J, n)  # M^-1 J^T, with the factorisation mj_step1 made
+                osc_serial_into(J, MinvJT, imp_w, g, imp_work, tau)
+            else:
+                osc_parallel_into(J, inertia, imp_w, g, imp_work, tau)
         elif grav_comp:
             for j in range(nu):
                 tau[j] = g[j]  # torque mode holds the arm at a = 0 (robosuite's convention)

@@ -174,16 +174,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     ``a = 0`` is exactly the nominal controller. Non-finite actions or a wrong shape raise
     ``ValueError``; values outside [-1, 1] are clipped.
 
-    That is ``action_mode="gains"`` (the default). ``"residual"``: ``Box(-1, 1, (nu,), float32)``,
-    one entry per motor (6 leg forces): the nominal law's output plus ``a * residual_scale``
-    (default 0.1 x each motor's torque limit, ``env.unwrapped.residual_scale``). ``"torque"``:
-    ``a * torque_limit`` (``env.unwrapped.torque_limit``) plus the gravity compensation ``g(q)`` the
-    laws use, as robosuite's joint torque controller (``a = 0`` holds the arm, and the reachable
-    torques are ``g(q) +- torque_limit``, clamped by the motors; ``gravity_compensation=False``: the
-    raw torques), and no inner controller
-    (``baselines.policies.ScriptedPolicy`` computes HC's or TT's torques in this mode).
-    The gains, residual or torque are held for one agent step (``agent_dt``); ``agent_dt =
-    episode_length`` gives one decision per episode (episode-level gain tuning).
+    That is ``action_mode="gains"`` (the default).
 
     ## Observation Space
     ``Box(-inf, inf, (97 + k,), float32)`` (k = action size); blocks in order (``env.unwrapped.observation_layout``):
@@ -275,6 +266,9 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     #: Success tolerance on ||S X_e|| (m and rad together: x, y and the three rotations): HC keeps 90 %
     #: of the nominal episode within 0.022, paper TT within 0.13 (the paper's Table 8: HC tracks better).
     position_tolerance = 0.05
+    nominal_torque_scale = (0.57, 0.57, 0.8, 0.67, 0.67, 0.8)  # derive_torque_scale (envs/scales.py)
+    motor_description = "6 leg forces"
+    impedance_form = "parallel"
     shared_defaults = {"episode_length": 12.0}
     max_physics_dt = (0.002, "too coarse for the closed-chain constraints (solref 4 ms needs at least 2 steps)")
     # The camera looks down on the plane: draw the markers just above it and the force as the push
@@ -298,7 +292,9 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     ):
         opts = self._accept_keywords(locals(), options)
         ctl = self._build_controller(controller, opts)
-        self._needs_J = ctl.jacobian == "J"   # HC: J = (J^-1)^-1, inverted from the sensed J^-1 every step
+        # HC: J = (J^-1)^-1, inverted from the sensed J^-1 every step; the impedance modes run no law and
+        # need J^-1 itself.
+        self._needs_J = ctl.jacobian == "J" and not opts.action_mode.startswith("impedance")
         check_choice("pose_source", pose_source, ["simulator", "fk"])
         if not isinstance(gravity, (bool, np.bool_)):
             raise ValueError(f"gravity={gravity!r} must be True or False")
@@ -368,6 +364,12 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
             camera={"lookat": np.array([0.1, 0.0, 0.6]), "distance": 3.6, "azimuth": 120.0, "elevation": -20.0},
         )
         self._hooks = (_sense_kernel, _pose_error_kernel, _task_wrench_kernel)
+
+    def _task_inertia(self) -> np.ndarray:
+        """The platform's own mass and principal inertia, per task axis (kg; kg m^2): the parallel impedance
+        form's ``Lambda``, constant (the platform tilts a few degrees; its legs' share is left out)."""
+        b = self.model.body("platform").id
+        return np.concatenate([np.full(3, self.model.body_mass[b]), self.model.body_inertia[b]])
 
     def _robot_record(self) -> tuple:
         """What the hooks read and write: their buffers, the FK state, views onto

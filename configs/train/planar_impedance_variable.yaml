@@ -1,0 +1,36 @@
+# planar, action-space study, mode impedance_variable, PPO: task-space impedance with variable stiffness: target moves and a per-axis stiffness kp * 10**a (robosuite's variable_kp); a = 0 holds the start pose.
+# Written by scripts/make_action_space_configs.py (see its docstring); trained by `tt-curves train`,
+# 3 seeds on the PUMA, 1 on the planar arm, into models/action-spaces/planar_impedance_variable/seedS.
+# Budget: 1000 episodes of 15 s simulated time (750000 agent steps of 0.02 s), every mode
+# alike for PPO: the same simulated experience, the measure of what a robot would spend. Held-out
+# cost is logged every 50 episodes and before training (eval.at_start): a
+# learning curve only, never a model choice.
+# Algorithm: PPO.
+# Why these settings: one agent step (0.02 s) and observation for all per-step modes so that only the action differs;
+# learning_rate 0.0003 and log_std_init -3 were chosen by
+# `tt-curves search` on 16 validation scenarios of the training distribution (results/action-spaces/search.md;
+# the planar arm reuses the PUMA's choice); gamma 0.98 (a ~1 s horizon: the time scale of the tracking errors); VecNormalize on
+# observations and rewards; reward_cap 100 (the bounded training reward: a step costs at most
+# 100 per simulated second, a stop that for every second it cut off; see the script).
+name: planar_impedance_variable
+env_id: TargetTrack-Planar-v0
+env_kwargs:
+  controller: target_tracking
+  action_mode: impedance_variable
+  episode_length: 15.0
+  agent_dt: 0.02
+  randomize: true
+algorithm: PPO
+policy: MlpPolicy
+hyperparameters: {learning_rate: 0.0003, n_steps: 512, batch_size: 256, n_epochs: 10, gamma: 0.98, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0}
+policy_kwargs:
+  net_arch: [64, 64]
+  log_std_init: -3.0
+total_timesteps: 750000
+n_envs: 2
+vec_env: batched
+seed: 0
+normalize: {norm_obs: true, norm_reward: true}
+eval: {heldout: planar, eval_freq: 37500, at_start: true}
+checkpoint_freq: 37500
+reward_cap: 100.0
