@@ -4,7 +4,7 @@
         --grid hyperparameters.learning_rate=3e-4,1e-3 policy_kwargs.log_std_init=-3,-2,-1
     tt-curves train --config configs/train/puma_torque.yaml --seeds 0 1 2      # -> models/action-spaces/
     tt-curves baselines --robot puma planar                                    # -> results/action-spaces/
-    tt-curves report                                                           # figure, table, JSON
+    tt-curves report                                            # a figure per robot, the table, JSON
 
 ``train`` runs one config for several seeds into ``ROOT/NAME/seedS``; it is resumable: a finished seed
 is skipped, an interrupted one continues from its last checkpoint (``tt-train --resume``). The curve is
@@ -51,8 +51,12 @@ DEFAULT_ROOT = Path("models/action-spaces")
 DEFAULT_RESULTS = Path("results/action-spaces")
 #: "Within 5 % of the best constant": the second threshold of the table.
 NEAR_BEST = 1.05
-#: The action-space study's modes (config ``ROBOT_MODE``), in the order of the figure's colours.
-MODE_ORDER = ("torque", "residual_tt", "residual_hc", "gains_step", "gains_episode")
+#: The action-space study's modes (config ``ROBOT_MODE``, ``ROBOT_MODE_sac`` for SAC), in the order of the
+#: figure's colours and the table's rows.
+MODE_ORDER = ("torque", "impedance", "impedance_variable", "residual_tt", "residual_hc", "gains_step",
+              "gains_episode")
+#: Line style of each algorithm in the figures (the colour is the mode's).
+ALGORITHM_STYLE = {"PPO": "-", "SAC": "--"}
 #: Baseline keys, their labels and line styles in the figure.
 BASELINE_LINES = {
     "paper_hc": ("paper HC", ":"), "paper_tt": ("paper TT", "--"),
@@ -71,6 +75,7 @@ class RunCurve:
     run: str  # the run directory
     name: str  # the config's name, e.g. puma_torque
     env_id: str
+    algorithm: str  # PPO or SAC
     seed: int
     heldout: str
     episodes_per_step: float  # agent_dt / episode_length: simulated episodes per agent step
@@ -115,7 +120,8 @@ def load_run(run_dir: str | Path) -> RunCurve:
         mean_cost = [float(-np.mean(r)) for r in data["results"]]
     rows = summary["final_heldout"]["per_scenario"]
     return RunCurve(
-        run=str(run_dir), name=cfg["name"], env_id=cfg["env_id"], seed=int(cfg["seed"]),
+        run=str(run_dir), name=cfg["name"], env_id=cfg["env_id"], algorithm=str(cfg.get("algorithm", "PPO")),
+        seed=int(cfg["seed"]),
         heldout=summary["final_heldout"]["set"],
         episodes_per_step=agent_dt / episode_length,
         sim_episodes=[t * agent_dt / episode_length for t in timesteps], timesteps=timesteps,
@@ -342,15 +348,20 @@ def summarize(name: str, runs: Sequence[RunCurve], base: Mapping[str, Any]) -> d
     mean = float(table.mean())
     reach_tt = [first_reach(r, base["paper_tt"]) for r in runs]
     reach_best = [first_reach(r, NEAR_BEST * base["best_constant"]) for r in runs]
+    untrained = (float(np.mean([r.mean_cost[0] for r in runs])) if all(r.sim_episodes[0] == 0 for r in runs)
+                 else None)
     return {
-        "name": name, "robot": base["robot"], "seeds": [r.seed for r in runs],
+        "name": name, "robot": base["robot"], "mode": _mode(name, base["robot"]), "algorithm": runs[0].algorithm,
+        "seeds": [r.seed for r in runs],
         "budget_sim_episodes": max(r.total_timesteps * r.episodes_per_step for r in runs),
         "episodes_to_paper_tt": reach_tt, "episodes_to_near_best": reach_best,
-        "untrained_mean": (float(np.mean([r.mean_cost[0] for r in runs]))
-                           if all(r.sim_episodes[0] == 0 for r in runs) else None),
+        "untrained_mean": untrained,
         "final_mean": mean, "final_ci95": [lo, hi], "final_per_seed": [r.final_mean for r in runs],
+        # The acceptance test of a learned row: below its untrained cost, the interval's upper end too.
+        "improved": None if untrained is None else bool(mean < untrained and hi < untrained),
         "final_vs_paper_tt": mean / base["paper_tt"] - 1.0,
         "final_vs_best_constant": mean / base["best_constant"] - 1.0,
+        "final_vs_floor": mean / base["floor"] - 1.0,
         "final_safety_episodes": int(sum(sum(r.final_safety) for r in runs)),
         "heldout_episodes": int(table.size),
         "safety_terminations": [r.total_safety_terminations for r in runs],
@@ -360,7 +371,14 @@ def summarize(name: str, runs: Sequence[RunCurve], base: Mapping[str, Any]) -> d
 
 
 def _mode(name: str, robot: str) -> str:
-    return name[len(robot) + 1:] if name.startswith(robot + "_") else name
+    """The mode of a config name: ``puma_torque_sac`` -> ``torque``."""
+    mode = name[len(robot) + 1:] if name.startswith(robot + "_") else name
+    return mode[:-len("_sac")] if mode.endswith("_sac") else mode
+
+
+def _row_order(row: Mapping[str, Any]) -> tuple[int, str, str]:
+    mode = row["mode"]
+    return (MODE_ORDER.index(mode) if mode in MODE_ORDER else len(MODE_ORDER), mode, row["algorithm"])
 
 
 def _reach_text(values: Sequence[float | None], budget: float) -> str:
@@ -372,12 +390,13 @@ def _reach_text(values: Sequence[float | None], budget: float) -> str:
 def report_markdown(rows: Sequence[Mapping[str, Any]], baselines: Mapping[str, Mapping[str, Any]]) -> str:
     lines = ["# Which action space learns best (held-out learning curves)", "",
              "Simulated episodes are agent steps x agent_dt / episode length (15 s each). Untrained: the held-out mean "
-             "cost before training (over seeds). \"Episodes to\" a cost: "
-             "the first held-out evaluation (every 50 simulated episodes, and before training) at or below it, per "
-             "seed (\"-\": that seed never did; \"not in N\": no seed did within the budget). Final: the final "
-             "model's held-out mean cost over scenarios and seeds, with a 95 % bootstrap interval (scenarios x "
-             "seeds). Safety terminations: training episodes ended by the force limit or a diverged simulation, "
-             "per seed.", ""]
+             "cost before training (over seeds). Final: the final model's held-out mean cost over scenarios and "
+             "seeds, with a 95 % bootstrap interval (scenarios x seeds). Learnt: the final cost and its interval's "
+             "upper end both below the untrained cost. \"Episodes to\" a cost: the first held-out evaluation "
+             "(and the one before training) at or below it, per seed (\"-\": that seed never did; \"not in N\": no "
+             "seed did within the budget). The floor: the lowest cost any controller reached on the set (the "
+             "per-scenario tuned constants' mean, `tt-headroom`). Safety terminations: training episodes ended by "
+             "the force limit or a diverged simulation, per seed.", ""]
     for robot, base in baselines.items():
         lines += [f"## {robot}", "",
                   f"Baselines on the same held-out set: paper HC {base['paper_hc']:.4f}, paper TT "
@@ -385,13 +404,11 @@ def report_markdown(rows: Sequence[Mapping[str, Any]], baselines: Mapping[str, M
                   f"tuned TT {base['tuned_tt']:.4f} ({base['tuned_tt_episodes']} episodes), floor {base['floor']:.4f}. "
                   f"Best constant {base['best_constant']:.4f}; within 5 %: {NEAR_BEST * base['best_constant']:.4f}.",
                   "",
-                  "| mode | seeds | untrained | episodes to paper TT | episodes to within 5 % of best constant "
-                  "| final cost [95 % CI] | vs paper TT | vs best constant | safety terminations in training "
-                  "(of episodes) | training wall time (min) |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
-        for row in rows:
-            if row["robot"] != robot:
-                continue
+                  "| mode | algorithm | seeds | untrained | final cost [95 % CI] | learnt | episodes to paper TT "
+                  "| episodes to within 5 % of best constant | vs paper TT | vs best constant | vs floor "
+                  "| safety terminations in training (of episodes) | training wall time (min) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for row in sorted((r for r in rows if r["robot"] == robot), key=_row_order):
             safety = " / ".join(f"{s} ({s / max(n, 1):.0%})" for s, n in
                                 zip(row["safety_terminations"], row["training_episodes"], strict=True))
             wall = " / ".join(f"{w / 60:.1f}" for w in row["train_wall_time_s"])
@@ -401,19 +418,21 @@ def report_markdown(rows: Sequence[Mapping[str, Any]], baselines: Mapping[str, M
             per_seed = (" (seeds: " + " / ".join(f"{c:.3g}" for c in row["final_per_seed"]) + ")"
                         if len(row["final_per_seed"]) > 1 else "")
             untrained = "-" if row["untrained_mean"] is None else f"{row['untrained_mean']:.4g}"
-            lines.append(f"| {_mode(row['name'], robot)} | {len(row['seeds'])} | {untrained} "
+            learnt = {None: "-", True: "yes", False: "no"}[row.get("improved")]
+            lines.append(f"| {row['mode']} | {row['algorithm']} | {len(row['seeds'])} | {untrained} "
+                         f"| {row['final_mean']:.4g} [{lo:.4g}, {hi:.4g}]{per_seed}{failed} | {learnt} "
                          f"| {_reach_text(row['episodes_to_paper_tt'], row['budget_sim_episodes'])} "
                          f"| {_reach_text(row['episodes_to_near_best'], row['budget_sim_episodes'])} "
-                         f"| {row['final_mean']:.4g} [{lo:.4g}, {hi:.4g}]{per_seed}{failed} "
                          f"| {100 * row['final_vs_paper_tt']:+.1f} % | {100 * row['final_vs_best_constant']:+.1f} % "
-                         f"| {safety} | {wall} |")
+                         f"| {100 * row['final_vs_floor']:+.1f} % | {safety} | {wall} |")
         lines.append("")
     return "\n".join(lines)
 
 
-def plot(path: Path, groups: Mapping[str, Sequence[RunCurve]], baselines: Mapping[str, Mapping[str, Any]]) -> None:
-    """Held-out cost against simulated episodes (top) and training wall time (bottom), one column per robot:
-    the mean over seeds, a band from the best to the worst seed, the baselines as horizontal lines."""
+def plot(path: Path, robot: str, groups: Mapping[str, Sequence[RunCurve]], base: Mapping[str, Any]) -> None:
+    """One robot's figure: held-out cost against simulated episodes (top) and training wall time (bottom),
+    every mode in its colour, PPO solid and SAC dashed: the mean over seeds, a band from the best to the
+    worst seed, the baselines as horizontal lines."""
     import io
 
     import matplotlib
@@ -421,41 +440,38 @@ def plot(path: Path, groups: Mapping[str, Sequence[RunCurve]], baselines: Mappin
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    robots = list(baselines)
-    fig, axes = plt.subplots(2, len(robots), figsize=(6.5 * len(robots), 8.5), squeeze=False)
+    fig, axes = plt.subplots(2, 1, figsize=(9.5, 10.5), squeeze=False)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for j, robot in enumerate(robots):
-        base = baselines[robot]
-        names = [n for n in groups if groups[n][0].env_id == base["env_id"]]
-        # One colour per mode on every robot (the study's modes first, in their order).
-        modes = sorted({_mode(n, robot) for n in names} - set(MODE_ORDER))
-        order = [*MODE_ORDER, *modes]
-        for i, (xkey, xlabel) in enumerate((("sim_episodes", "simulated episodes (15 s each)"),
-                                            ("train_wall_s", "training wall time (s)"))):
-            ax = axes[i, j]
-            for name in sorted(names):
-                runs = groups[name]
-                mode = _mode(name, robot)
-                n = min(len(r.mean_cost) for r in runs)
-                y = np.array([r.mean_cost[:n] for r in runs])
-                x = np.nanmean(np.array([getattr(r, xkey)[:n] for r in runs]), axis=0)
-                c = colors[order.index(mode) % len(colors)]
-                ax.plot(x, y.mean(axis=0), "o-", ms=3, color=c,
-                        label=f"{mode} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
-                if len(runs) > 1:
-                    ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=c, alpha=0.2, lw=0)
-            for key, (label, style) in BASELINE_LINES.items():
-                ax.axhline(base[key], color="0.65" if key == "floor" else "0.25", ls=style, lw=1.2,
-                           label=label if i == 0 else None)
-            ax.set_yscale("log")
-            ax.set_xlabel(xlabel)
-            ax.set_ylabel("held-out mean cost")
-            ax.grid(True, which="both", alpha=0.3)
-            if i == 0:
-                ax.set_title(f"{robot}: held-out cost while learning (mean, band: best to worst seed)", fontsize=10)
-                ax.legend(fontsize=7, loc="upper right", ncol=2)
-            else:
-                ax.set_title(f"{robot}: against training wall time (two runs shared the 2 cores)", fontsize=9)
+    names = [n for n in groups if groups[n][0].env_id == base["env_id"]]
+    # One colour per mode on every robot (the study's modes first, in their order).
+    order = [*MODE_ORDER, *sorted({_mode(n, robot) for n in names} - set(MODE_ORDER))]
+    for i, (xkey, xlabel) in enumerate((("sim_episodes", "simulated episodes (15 s each)"),
+                                        ("train_wall_s", "training wall time (s)"))):
+        ax = axes[i, 0]
+        for name in sorted(names, key=lambda n: (order.index(_mode(n, robot)), groups[n][0].algorithm)):
+            runs = groups[name]
+            mode, algo = _mode(name, robot), runs[0].algorithm
+            n = min(len(r.mean_cost) for r in runs)
+            y = np.array([r.mean_cost[:n] for r in runs])
+            x = np.nanmean(np.array([getattr(r, xkey)[:n] for r in runs]), axis=0)
+            c = colors[order.index(mode) % len(colors)]
+            ax.plot(x, y.mean(axis=0), marker="o", ms=3, ls=ALGORITHM_STYLE.get(algo, ":"), color=c,
+                    label=f"{mode} {algo} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
+            if len(runs) > 1:
+                ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=c, alpha=0.12, lw=0)
+        for key, (label, style) in BASELINE_LINES.items():
+            ax.axhline(base[key], color="0.65" if key == "floor" else "0.25", ls=style, lw=1.2,
+                       label=label if i == 0 else None)
+        ax.set_yscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("held-out mean cost")
+        ax.grid(True, which="both", alpha=0.3)
+        if i == 0:
+            ax.set_title(f"{robot}: held-out cost while learning (PPO solid, SAC dashed; mean, band: best to "
+                         "worst seed)", fontsize=10)
+            ax.legend(fontsize=7, loc="upper right", ncol=2)
+        else:
+            ax.set_title(f"{robot}: against training wall time (two runs shared the 2 cores)", fontsize=9)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
@@ -482,7 +498,9 @@ def report(runs_root: Path, baselines_path: Path, out: Path) -> dict[str, Any]:
               "runs": {name: [asdict(r) for r in runs] for name, runs in sorted(groups.items())}}
     atomic_write_json(out / "curves.json", result)
     atomic_write_text(out / "curves.md", report_markdown(rows, baselines))
-    plot(out / "curves.png", groups, baselines)
+    for robot, base in baselines.items():
+        if any(runs[0].env_id == base["env_id"] for runs in groups.values()):
+            plot(out / f"curves_{robot}.png", robot, groups, base)
     return result
 
 
@@ -511,7 +529,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--robot", nargs="+", required=True)
     b.add_argument("--headroom", type=Path, default=Path("results/headroom"))
     b.add_argument("--out", type=Path, default=DEFAULT_RESULTS / "baselines.json")
-    r = sub.add_parser("report", help="curves.json, curves.md and curves.png from finished runs (no simulation)")
+    r = sub.add_parser("report", help="curves.json, curves.md and curves_ROBOT.png from finished runs (no "
+                                      "simulation)")
     r.add_argument("--runs", type=Path, default=DEFAULT_ROOT)
     r.add_argument("--baselines", type=Path, default=DEFAULT_RESULTS / "baselines.json")
     r.add_argument("--out", type=Path, default=DEFAULT_RESULTS)
@@ -555,7 +574,8 @@ def main(argv: list[str] | None = None) -> int:
         else:
             check_output_dir(args.out)
             res = report(args.runs, args.baselines, args.out)
-            print(f"tt-curves report: {len(res['rows'])} configs -> {args.out}/curves.{{json,md,png}}")
+            print(f"tt-curves report: {len(res['rows'])} configs -> {args.out}: curves.json, curves.md, "
+                  "curves_ROBOT.png")
     except (ConfigError, OutputDirError) as exc:
         return fail("tt-curves", exc)
     return 0

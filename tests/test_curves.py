@@ -16,8 +16,12 @@ from studies import curves
 from tests.test_agents_train import EPISODE, short_heldout
 
 REPO = Path(__file__).resolve().parents[1]
-MODES = ("torque", "residual_tt", "residual_hc", "gains_step", "gains_episode")
-STUDY = [REPO / "configs" / "train" / f"{robot}_{mode}.yaml" for robot in ("puma", "planar") for mode in MODES]
+MODES = curves.MODE_ORDER
+#: The study's configs: every mode with PPO (``ROBOT_MODE``) and SAC (``ROBOT_MODE_sac``).
+STUDY = [REPO / "configs" / "train" / f"{robot}_{mode}{suffix}.yaml" for robot in ("puma", "planar")
+         for mode in MODES for suffix in ("", "_sac")]
+BUDGET = {"PPO": 1000, "SAC": 200}
+EVERY = {"PPO": 50, "SAC": 20}  # simulated episodes between held-out evaluations
 TINY = ["hyperparameters.n_steps=30", "hyperparameters.batch_size=30", "eval.eval_freq=30", "checkpoint_freq=30",
         "n_envs=1"]
 
@@ -27,26 +31,32 @@ def tiny_sets(heldout: Path, total: int = 60) -> list[str]:
 
 
 def test_study_configs_share_one_budget_and_setting():
-    """Every mode spends the same simulated time (1000 episodes of 15 s), evaluates before training, and the
-    per-step modes share the agent step, observation and PPO settings but for the searched two."""
-    per_step = []
+    """Every mode spends its algorithm's simulated time (PPO 1000 episodes of 15 s, SAC 200), evaluates
+    before training, trains on the bounded reward, and the per-step modes of one algorithm share the agent
+    step, observation and settings but for the searched two."""
+    per_step: dict[str, list] = {"PPO": [], "SAC": []}
     for path in STUDY:
         cfg = load_config(path)
-        kw = cfg["env_kwargs"]
-        assert cfg["total_timesteps"] * kw["agent_dt"] / kw["episode_length"] == pytest.approx(1000)
+        kw, algo = cfg["env_kwargs"], cfg["algorithm"]
+        assert algo == ("SAC" if path.stem.endswith("_sac") else "PPO")
+        assert cfg["total_timesteps"] * kw["agent_dt"] / kw["episode_length"] == pytest.approx(BUDGET[algo])
         assert kw["randomize"] is True and cfg["eval"]["at_start"] is True
-        assert cfg["eval"]["eval_freq"] * kw["agent_dt"] / kw["episode_length"] == pytest.approx(50)
-        # PPO stops after a whole rollout: the overshoot past the budget stays under 0.5 %.
-        rollout = cfg["hyperparameters"]["n_steps"] * cfg["n_envs"]
-        assert -cfg["total_timesteps"] % rollout < 0.005 * cfg["total_timesteps"]
-        if not path.stem.endswith("gains_episode"):
+        assert cfg["eval"]["eval_freq"] * kw["agent_dt"] / kw["episode_length"] == pytest.approx(EVERY[algo])
+        assert cfg["reward_floor"] is None and cfg["reward_cap"] > 0
+        if algo == "PPO":  # PPO stops after a whole rollout: the overshoot past the budget stays under 0.5 %.
+            rollout = cfg["hyperparameters"]["n_steps"] * cfg["n_envs"]
+            assert -cfg["total_timesteps"] % rollout < 0.005 * cfg["total_timesteps"]
+        else:
+            assert cfg["hyperparameters"]["learning_starts"] == 0
+        if not path.stem.removesuffix("_sac").endswith("gains_episode"):
             assert kw["agent_dt"] == 0.02
             hp = {k: v for k, v in cfg["hyperparameters"].items() if k != "learning_rate"}
             pk = {k: v for k, v in cfg["policy_kwargs"].items() if k != "log_std_init"}
-            per_step.append((hp, pk, cfg["n_envs"], cfg["normalize"], cfg["reward_floor"]))
+            per_step[algo].append((hp, pk, cfg["n_envs"], cfg["normalize"]))
         else:
             assert kw["agent_dt"] == kw["episode_length"]
-    assert all(p == per_step[0] for p in per_step)
+    for rows in per_step.values():
+        assert len(rows) == 12 and all(p == rows[0] for p in rows)
     modes = {p.stem.split("_", 1)[1]: load_config(p)["env_kwargs"] for p in STUDY if p.stem.startswith("puma")}
     assert modes["torque"]["action_mode"] == "torque"
     assert (modes["residual_tt"]["action_mode"], modes["residual_tt"]["controller"]) == ("residual", "target_tracking")
@@ -135,8 +145,10 @@ def test_report_from_runs(tmp_path):
     assert row["budget_sim_episodes"] == pytest.approx(60 * 0.02 / EPISODE)
     assert rows["puma_gains_episode"]["budget_sim_episodes"] == pytest.approx(4)
     md = (tmp_path / "out" / "curves.md").read_text()
-    assert "| residual_tt | 2 |" in md and "| gains_episode | 2 |" in md and "not in" in md
-    assert (tmp_path / "out" / "curves.png").stat().st_size > 10_000
+    assert "| residual_tt | PPO | 2 |" in md and "| gains_episode | PPO | 2 |" in md and "not in" in md
+    assert rows["puma_residual_tt"]["improved"] == (row["final_mean"] < row["untrained_mean"] and hi
+                                                     < row["untrained_mean"])
+    assert (tmp_path / "out" / "curves_puma.png").stat().st_size > 10_000
     again = json.loads((tmp_path / "out" / "curves.json").read_text())
     assert again["rows"][0]["final_mean"] == res["rows"][0]["final_mean"]
 
