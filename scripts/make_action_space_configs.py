@@ -51,19 +51,19 @@ REWARD_CAP = {"torque": 100.0, "impedance": 100.0, "impedance_variable": 100.0, 
 #: Simulated episodes each search candidate trains for (SAC: a fifth of the budget, as PPO's 80 of 1000
 #: would cost it 5 times as long).
 SEARCH_EPISODES = {"PPO": 80, "SAC": 40}
-#: The search grid (learning_rate x log_std_init) per algorithm and mode. 0.5 searched again what its
-#: changes touch: torque (its new scale), the impedance modes (new) and every SAC config (new); PPO's
-#: gains and residual grids are 0.3's (their env and config are unchanged but for the bounded reward).
-#: log_std -1 is left out where SB3's -2 is already the exploration the safety test holds.
+#: The search grid (learning_rate x log_std_init) per algorithm and mode, every config searched again in
+#: 0.5 (the bounded reward and the zero-action start change every one). log_std -1 is left out where
+#: SB3's -2 is already the exploration the safety test holds; gains per episode, one decision per
+#: episode, keeps it (0.3's search chose it).
 GRID = {
     "PPO": {
         "torque": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-3.0, -2.0]},
         "impedance": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-3.0, -2.0]},
         "impedance_variable": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-3.0, -2.0]},
-        "residual_tt": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-2.0, -1.0]},
-        "residual_hc": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-2.0, -1.0]},
-        "gains_step": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-2.0, -1.0]},
-        "gains_episode": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-1.0, -0.5]},
+        "residual_tt": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-3.0, -2.0]},
+        "residual_hc": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-3.0, -2.0]},
+        "gains_step": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-3.0, -2.0]},
+        "gains_episode": {"learning_rate": [3e-4, 1e-3], "log_std_init": [-2.0, -1.0]},
     },
     "SAC": {mode: {"learning_rate": [3e-4, 1e-3], "log_std_init": [-3.0, -2.0]} for mode in MODES},
 }
@@ -83,7 +83,7 @@ CHOSEN = {
     "SAC": {mode: {"learning_rate": 3e-4, "log_std_init": -2.0} for mode in MODES},
 }
 #: The (algorithm, mode) pairs whose CHOSEN entry a search has confirmed (results/action-spaces/search.md).
-SEARCHED = {("PPO", m) for m in MODES}
+SEARCHED = {("PPO", m) for m in ("torque", "impedance", "impedance_variable")}
 
 WHY = {
     "torque": "the motor torques a * torque_scale (the nominal controller's torques beyond gravity) plus the "

@@ -21,12 +21,17 @@ stream() {
     "$BIN/tt-curves" train --config "configs/train/$cfg.yaml" --seeds $seeds --root "$ROOT" --quiet
   done
 }
+# The bounded reward's ablation: gains per episode without it (the issue asks for both).
+ablation() {
+  "$BIN/tt-curves" train --config configs/train/puma_gains_episode.yaml --seeds 0 1 2 --root "$ROOT" --quiet \
+    --set name=puma_gains_episode_uncapped reward_cap=null
+}
 pids=()
 if [[ $STREAMS == *a* ]]; then
-  stream puma_gains_episode:"0 1 2" puma_gains_step:"0 1 2" \
+  { stream puma_gains_episode:"0 1 2"; ablation; stream puma_gains_step:"0 1 2" \
     puma_residual_hc:"0 1 2" puma_residual_tt:"0 1 2" puma_torque:"0 1 2" puma_impedance:"0 1 2" \
-    puma_impedance_variable:"0 1 2" puma_gains_episode_sac:"0 1 2" planar_gains_episode:0 planar_gains_step:0 planar_residual_hc:0 \
-    planar_residual_tt:0 planar_torque:0 planar_impedance:0 planar_impedance_variable:0 &
+    puma_impedance_variable:"0 1 2" puma_gains_episode_sac:"0 1 2" planar_gains_episode:0 \
+    planar_gains_step:0 planar_residual_hc:0 planar_residual_tt:0 planar_torque:0 planar_impedance:0 planar_impedance_variable:0; } &
   pids+=($!)
 fi
 if [[ $STREAMS == *b* ]]; then

@@ -550,14 +550,15 @@ def main(argv: list[str] | None = None) -> int:
             check_output_dir(args.results)
             grid = parse_grid(args.grid)
             results_path = args.results / "search.json"
-            earlier = json.loads(results_path.read_text())["searches"] if results_path.is_file() else []
+            args.results.mkdir(parents=True, exist_ok=True)
             for config in args.config:
                 res = search(config, grid, args.episodes, args.out, validation=args.validation, jobs=args.jobs)
-                earlier = [e for e in earlier if e["name"] != res["name"]] + [res]
                 print(f"tt-curves search: {res['name']}: chose {res['chosen']}")
-            args.results.mkdir(parents=True, exist_ok=True)
-            atomic_write_json(results_path, {"searches": earlier})
-            atomic_write_text(args.results / "search.md", search_markdown(earlier))
+                # Read what is there only now: another search (another config) may have written since.
+                earlier = json.loads(results_path.read_text())["searches"] if results_path.is_file() else []
+                earlier = [e for e in earlier if e["name"] != res["name"]] + [res]
+                atomic_write_json(results_path, {"searches": earlier})
+                atomic_write_text(args.results / "search.md", search_markdown(earlier))
         elif args.command == "baselines":
             from tt_envs.scenarios import ROBOT_ENV_IDS
 

@@ -7,9 +7,8 @@
 # learning curve only, never a model choice.
 # Algorithm: PPO.
 # Why these settings: the observation of the per-step modes, one decision per episode;
-# learning_rate 0.001 and log_std_init -1 were chosen by
-# `tt-curves search` on 16 validation scenarios of the training distribution (results/action-spaces/search.md;
-# the planar arm reuses the PUMA's choice); gamma 0 (one decision per episode); VecNormalize on
+# learning_rate 0.001 and log_std_init -1: the grid's default guess,
+# not yet confirmed by `tt-curves search` (scripts/make_action_space_configs.py SEARCHED); gamma 0 (one decision per episode); VecNormalize on
 # observations and rewards; reward_cap 10 (the bounded training reward: a step costs at most
 # 10 per simulated second, a stop that for every second it cut off; see the script).
 name: planar_gains_episode
