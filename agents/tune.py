@@ -259,7 +259,7 @@ def make_objective(settings: TuneSettings, runner: EpisodeRunner):
     return objective
 
 
-def _enqueue_nominal(settings: TuneSettings, study: Any) -> None:
+def enqueue_nominal(settings: TuneSettings, study: Any) -> None:
     """TPE's first point is the paper's gains (CMA-ES starts at them anyway); run once, by the creator."""
     if settings.sampler == "tpe":
         study.enqueue_trial({p: 0.0 for p in settings.params}, user_attrs={"nominal": True})
@@ -286,7 +286,7 @@ def run_search(settings: TuneSettings, *, storage: Any = None, study_name: str =
     sampler = make_sampler(settings.sampler, sampler_seed)
 
     study, _ = create_or_join(storage, study_name, settings.to_dict(), sampler=sampler,
-                              on_create=lambda s: _enqueue_nominal(settings, s), ignore=TuneSettings.NOT_COMPARED)
+                              on_create=lambda s: enqueue_nominal(settings, s), ignore=TuneSettings.NOT_COMPARED)
     runner = EpisodeRunner(settings.env_id, settings.env_kwargs, workers)
     bar = tqdm(total=settings.n_trials, desc=desc or f"tt-tune {settings.robot}", unit="trial", disable=quiet,
                dynamic_ncols=True, mininterval=0.2 if sys.stderr.isatty() else 10.0)
@@ -474,7 +474,7 @@ def _budget(args: argparse.Namespace, cfg: dict[str, Any]) -> int:
     return budget
 
 
-def _open_study_storage(args: argparse.Namespace):
+def open_study_storage(args: argparse.Namespace):
     import optuna
 
     from agents.storage import StorageError, open_storage, parse_storage
@@ -493,7 +493,7 @@ def _export_only(args: argparse.Namespace) -> int:
 
     if args.storage is None:
         raise StorageError("--export reads a shared study: give --storage URL and --study-name NAME")
-    spec, storage = _open_study_storage(args)
+    spec, storage = open_study_storage(args)
     study = load_existing(storage, args.study_name)
     settings = TuneSettings.from_dict(wait_for_settings(study, 0.0), f"study {args.study_name!r}")
     out = args.out or Path("runs") / "tuned" / f"{settings.robot}.yaml"
@@ -537,14 +537,14 @@ def main(argv: list[str] | None = None) -> int:
             study = run_search(settings, workers=workers, quiet=args.quiet)
             doc = export_gains(settings, study, out)
         else:
-            spec, storage = _open_study_storage(args)
+            spec, storage = open_study_storage(args)
             if args.study_workers > 1:
                 from agents.storage import create_or_join
 
                 # Create or check the study here, so a bad request fails once, before any worker starts.
                 study, _ = create_or_join(storage, args.study_name, settings.to_dict(),
                                           ignore=TuneSettings.NOT_COMPARED,
-                                          on_create=lambda s: _enqueue_nominal(settings, s))
+                                          on_create=lambda s: enqueue_nominal(settings, s))
                 # --workers goes explicitly: a child (one study worker) would default to the config's n_envs.
                 run_local_workers("agents.tune", [*argv, "--workers", str(workers)], args.study_workers,
                                   total=settings.n_trials,

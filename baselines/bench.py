@@ -41,7 +41,7 @@ from tqdm import tqdm
 import tt_envs
 from baselines.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from tt_envs.control import kernels
-from tt_envs.control.laws import HybridControl, TargetTrackingSerial, _Law
+from tt_envs.control.laws import HybridControl, Law, TargetTrackingSerial
 from tt_envs.control.table import ControllerSpec
 from tt_envs.envs.base import ACTION_MODES
 
@@ -64,7 +64,7 @@ def _repeat(kernel: Callable) -> Callable:
     return _REPEATS[kernel]
 
 
-def law_kernel_seconds(law: _Law, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray,
+def law_kernel_seconds(law: Law, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarray, F_e: np.ndarray,
                        F_d: np.ndarray, g: np.ndarray, dt: float, n_calls: int = 2000, repeats: int = 5) -> float:
     """Seconds per call of ``law``'s kernel called from compiled code (best of ``repeats``), on a
     copy of its state: the law's own cost, which the paper's claim is about."""
@@ -86,7 +86,7 @@ def law_kernel_seconds(law: _Law, J: np.ndarray, X_e: np.ndarray, V_e: np.ndarra
     return best
 
 
-def _nominal_law(spec: ControllerSpec, windup_limit: float) -> _Law:
+def _nominal_law(spec: ControllerSpec, windup_limit: float) -> Law:
     """A controller-table row's law with its nominal gains and the benchmark's anti-windup bound."""
     return spec.law(spec.selection, spec.nominal_gains, windup_limit=windup_limit, **spec.law_options)
 

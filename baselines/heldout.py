@@ -49,7 +49,7 @@ REFERENCE = "paper_tt"
 PAPER_CONTROLLERS = {"paper_hc": "hybrid", "paper_tt": "target_tracking"}
 #: Training keywords that say how the policy acts; they stay the policy's even if the held-out set names them.
 POLICY_KEYS = ("action_mode", "agent_dt", "controller", "gains", "gain_decades", "residual_scale",
-               "gravity_compensation")
+               "torque_scale", "impedance", "gravity_compensation")
 #: Held-out keywords that define the cost; a gains file tuned under other values is flagged.
 COST_KEYS = ("episode_length", "position_weight", "force_weight", "position_scale", "force_scale",
              "force_limit", "safety_penalty", "divergence_penalty", "termination_cost_rate")

@@ -89,7 +89,8 @@ def plot_case(path, title: str, log: dict[str, np.ndarray], meta: dict[str, Any]
 METHOD_COLOURS = {"paper_hc": "tab:orange", "paper_tt": "tab:blue", "tuned": "tab:green", "trained": "tab:red"}
 
 
-def _save(fig, path) -> None:
+def save_figure(fig, path) -> None:
+    """``fig`` as a PNG at ``path`` (110 dpi, atomically), then closed: every study figure is saved so."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
@@ -128,7 +129,7 @@ def plot_heldout_costs(path, title: str, rows: list[dict[str, Any]], methods: li
     ax.legend(fontsize=8, ncol=min(k, 4))
     ax.grid(True, axis="y", which="both", alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_heldout_traces(path, title: str, traces: dict[str, tuple[dict[str, np.ndarray], dict[str, Any]]]) -> None:
@@ -165,4 +166,4 @@ def plot_heldout_traces(path, title: str, traces: dict[str, tuple[dict[str, np.n
         ax.grid(True, alpha=0.3)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)

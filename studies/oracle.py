@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     from agents.storage import counts, create_or_join, run_local_workers
-    from agents.tune import TuneSettings, _enqueue_nominal, _open_study_storage, run_search
+    from agents.tune import TuneSettings, enqueue_nominal, open_study_storage, run_search
 
     try:
         if args.study_workers < 1:
@@ -133,14 +133,14 @@ def main(argv: list[str] | None = None) -> int:
         out = args.out or Path("runs") / "oracle" / f"{settings_list[0].robot}.json"
         storage, display = None, None
         if args.storage is not None:
-            spec, storage = _open_study_storage(args)
+            spec, storage = open_study_storage(args)
             display = str(spec)
         studies = []
         if storage is not None and args.study_workers > 1:
             for st in settings_list:  # create or check every study once, before any worker starts
                 studies.append(create_or_join(storage, study_name_of(args.study_name, st), st.to_dict(),
                                               ignore=TuneSettings.NOT_COMPARED,
-                                              on_create=lambda s, st=st: _enqueue_nominal(st, s))[0])
+                                              on_create=lambda s, st=st: enqueue_nominal(st, s))[0])
             total = sum(st.n_trials for st in settings_list)
             run_local_workers("studies.oracle", argv, args.study_workers, total=total, quiet=args.quiet,
                               done=lambda: sum(min(counts(s).complete, st.n_trials)

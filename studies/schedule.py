@@ -68,7 +68,7 @@ def plot(path: Path, title: str, tr: dict, feature_key: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from baselines.plots import _save, shade_features
+    from baselines.plots import save_figure, shade_features
 
     fig, axes = plt.subplots(3, 1, figsize=(8.0, 8.5), sharex=True)
     for j, name in enumerate(tr["names"]):
@@ -91,7 +91,7 @@ def plot(path: Path, title: str, tr: dict, feature_key: str) -> None:
         ax.grid(True, alpha=0.3)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def main(argv: list[str] | None = None, *, default_map: Path = DEFAULT_MAP,

@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     from agents.storage import counts, create_or_join, run_local_workers, run_worker
-    from agents.tune import _open_study_storage
+    from agents.tune import open_study_storage
 
     try:
         if args.study_workers < 1:
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
                                                      n_envs=args.n_envs))
         runs_dir = args.runs_dir or Path("runs") / "sweeps" / cfg["name"]
         settings = sweep_settings(cfg, list(args.seeds), config_path=str(args.config), runs_dir=runs_dir)
-        spec, storage = _open_study_storage(args)
+        spec, storage = open_study_storage(args)
 
         def enqueue_seeds(study: Any) -> None:
             for seed in settings["seeds"]:

@@ -15,7 +15,7 @@ import pytest
 from numba import njit
 
 import tt_envs  # noqa: F401
-from tt_envs.control.laws import _Law
+from tt_envs.control.laws import Law
 from tt_envs.control.table import ControllerSpec
 from tt_envs.envs.options import ACTION_MODES
 from tt_envs.registry import ROBOTS
@@ -39,7 +39,7 @@ def toy_pd_law(s, J, X_e, V_e, F_e, F_d, g, dt, delta, out) -> None:
 
 
 # Edit 2: the class.
-class ToyPD(_Law):
+class ToyPD(Law):
     gain_names = ("kp", "kd", "kf")
     name = "toy_pd"
     kernel = toy_pd_law
@@ -160,4 +160,4 @@ def test_design_md_lists_the_edits_this_module_makes():
     assert "three edits" in bullet and "tests/test_controller_table.py" in bullet
     steps = re.findall(r"^  (\d)\. ", bullet, flags=re.M)
     assert steps == ["1", "2", "3"]
-    assert "kernel" in bullet and "`_Law` subclass" in bullet and "`CONTROLLERS` table" in bullet
+    assert "kernel" in bullet and "`Law` subclass" in bullet and "`CONTROLLERS` table" in bullet

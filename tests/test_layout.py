@@ -146,3 +146,20 @@ def test_the_reader_sees_every_kind_of_import(tmp_path, monkeypatch, source, exp
     path.write_text(source)
     monkeypatch.setitem(MODULES, "studies.probe", path)
     assert imports_of("studies.probe") == expected
+
+
+def test_no_private_name_is_imported_across_packages():
+    """A package reaches another only through its public names: ``from agents.tune import _x`` in studies
+    would tie the studies to a detail agents may change (issue 32: public seams). Within a package a
+    private helper is shared freely."""
+    bad = []
+    for module, path in MODULES.items():
+        top = module.split(".")[0]
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if not isinstance(node, ast.ImportFrom) or node.level or not node.module:
+                continue
+            source = node.module.split(".")[0]
+            if source in LAYERS and source != top:
+                bad += [f"{module}: from {node.module} import {a.name}" for a in node.names
+                        if a.name.startswith("_") and not a.name.startswith("__")]
+    assert not bad, bad

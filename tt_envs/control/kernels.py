@@ -7,7 +7,7 @@ Gains arrays: HC and TT-serial ``(kp, ki, kd, c1, c2)``; TT-parallel ``(kp, ki, 
 **One interface.** Each law's kernel (``hybrid_law``, ``tt_serial_law``, ``tt_parallel_law``) has the
 same signature, ``law(state, J, X_e, V_e, F_e, F_d, g, dt, delta, out)``, where ``state`` is the
 law's :class:`LawState` record (gains, integrator, scratch). The law class names its entry point
-(``_Law.kernel``), the compiled step is built around it (``envs/compiled.py``), ``compute_into``
+(``Law.kernel``), the compiled step is built around it (``envs/compiled.py``), ``compute_into``
 calls it, and the benchmark times it: a new law is its kernel here and its class in ``laws.py``.
 Loops are explicit because the vectors are short (3-6): a BLAS call per product would cost more
 than the arithmetic. Scratch memory comes from a ``workspace`` made once per law: a control step
@@ -23,7 +23,7 @@ import numpy as np
 from tt_envs.jit import njit
 from tt_envs.linalg import gauss_solve
 
-#: A law's record, built once by the law object (``_Law.state``) and updated in place:
+#: A law's record, built once by the law object (``Law.state``) and updated in place:
 #: ``gains`` in the law's ``gain_names`` order, ``windup`` the anti-windup bound, ``axis_w`` the
 #: per-axis weights of TT-serial's virtual spring (ones elsewhere), ``integral`` the integrator,
 #: ``prev``/``has_prev`` the last force error (TT-serial's derivative), ``work`` a ``workspace``.

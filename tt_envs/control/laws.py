@@ -50,7 +50,7 @@ def validate_delta(delta: ArrayLike) -> np.ndarray:
     return d
 
 
-class _Law:
+class Law:
     """Shared gain handling and integrator state.
 
     A law is its kernel (``kernel``, one signature for all laws: :mod:`tt_envs.control.kernels`)
@@ -156,7 +156,7 @@ class _Law:
         return J.shape[0] if self._output_rows else J.shape[1]
 
 
-class HybridControl(_Law):
+class HybridControl(Law):
     """Raibert-Craig hybrid control, paper Eq. 4 with ``S`` the position selector::
 
         tau = g + J^T (I-S) F_d
@@ -174,7 +174,7 @@ class HybridControl(_Law):
     kernel = kernels.hybrid_law
 
 
-class TargetTrackingSerial(_Law):
+class TargetTrackingSerial(Law):
     """Target tracking for a serial arm, paper Eq. 5 (as docs/design.md, Control laws, reads it)::
 
         tau = g + J^T [(I-S) F_d + S (c1 X_e + c2 V_e)]
@@ -205,7 +205,7 @@ class TargetTrackingSerial(_Law):
         return J.shape[0]  # the integral of the task-space force error
 
 
-class TargetTrackingParallel(_Law):
+class TargetTrackingParallel(Law):
     """Target tracking for a parallel robot, paper Eq. 6 and appendix::
 
         tau = g + Kp J^-1 [S X_e + c_f (I-S) F_e] + Kd J^-1 S V_e

@@ -19,7 +19,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from tt_envs.control.laws import _Law, validate_delta
+from tt_envs.control.laws import Law, validate_delta
 
 #: The matrix a law takes as its ``J`` argument: the task Jacobian, or its inverse (the parallel law;
 #: a robot that senses ``J^-1``, the platform, inverts it for a law that takes ``J``).
@@ -50,7 +50,7 @@ class ControllerSpec:
     ``law_options`` further keywords of the law's constructor (TT-serial's ``axis_weights``).
     """
 
-    law: type[_Law]
+    law: type[Law]
     selection: tuple[float, ...]
     nominal_gains: Mapping[str, float]
     action_gains: tuple[str, ...]
@@ -76,7 +76,7 @@ class ControllerSpec:
         object.__setattr__(self, "action_gains", tuple(self.action_gains))
         object.__setattr__(self, "law_options", MappingProxyType(dict(self.law_options)))
 
-    def make_law(self, delta: np.ndarray, gains: Mapping[str, float], desired_force: float) -> _Law:
+    def make_law(self, delta: np.ndarray, gains: Mapping[str, float], desired_force: float) -> Law:
         """The law of this row with ``gains`` (the nominal ones with any overrides)."""
         windup = self.windup_limit
         limit = windup.limit(desired_force) if isinstance(windup, ForceScaledWindup) else windup
@@ -91,7 +91,7 @@ class Controller:
 
     name: str
     spec: ControllerSpec
-    law: _Law
+    law: Law
     delta: np.ndarray
     nominal_gains: dict[str, float]
     action_gains: tuple[str, ...]

@@ -14,7 +14,7 @@ record ``robot`` by field name::
     pose_error(robot, x_d, x, out)     # X^d - X^a (angles wrapped, rotation vectors)
     task_wrench(robot, f_world, out)   # world force at the tool point -> task wrench
 
-and the law its kernel (``_Law.kernel``, one signature for all laws). ``make_step`` makes one step
+and the law its kernel (``Law.kernel``, one signature for all laws). ``make_step`` makes one step
 per (robot hooks, law kernel) from the template ``envs/step.py``, as a generated module in the cache
 folder (``tt_envs.jit.cache_root``), so that numba caches its machine code on disk: the first process
 on a machine compiles it (seconds), later ones load it (milliseconds). Hooks that cannot be imported

@@ -338,7 +338,7 @@ class StepRecord(structref.StructRefProxy):
 
     ``mj`` (MuJoCo pointers and views, the base env), ``robot`` (the robot's sensing state, its
     module), ``task`` (trajectory, surface, contact, disturbance, selection), ``law`` (the control
-    law's gains and state, :meth:`tt_envs.control.laws._Law.record`), ``act`` (what the action
+    law's gains and state, :meth:`tt_envs.control.laws.Law.record`), ``act`` (what the action
     drives), ``sensor`` (force-sensor noise and bias), ``state`` (the task-space state of this physics
     step), ``log`` (per-physics-step episode log), ``cfg`` (episode constants, rewards, limits),
     ``out`` (what one agent step returns: observation, reward terms, flags, counters) and ``adapt``
