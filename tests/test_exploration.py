@@ -55,3 +55,14 @@ def test_torque_scale_keyword():
 
 def test_round_up():
     assert round_up(3.181) == 3.2 and round_up(0.00401) == 0.0041 and round_up(4.5) == 4.5 and round_up(0) == 0.0
+
+
+def test_the_platforms_safe_torque_scale_cannot_press_the_task_force():
+    """The Stewart page's note, measured: at the derived scale the legs push at most 3.6 N along z, under
+    the 10 N asked; 3 x the scale reaches it, and exploration then finishes 11 of 20 nominal episodes."""
+    env = gym.make("TargetTrack-Stewart-v0", action_mode="torque").unwrapped
+    env.reset(seed=0)
+    push = float(np.abs(env._J[:, 2]) @ env.torque_scale)  # W = J^-T f, every leg at |a| = 1
+    assert push == pytest.approx(3.6, abs=0.05) and push < np.linalg.norm(env.desired_force) < 3 * push
+    triple = {"action_mode": "torque", "torque_scale": (3 * env.torque_scale).tolist()}
+    assert gaussian_finishes("TargetTrack-Stewart-v0", triple) == 11

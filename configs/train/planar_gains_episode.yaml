@@ -7,8 +7,9 @@
 # learning curve only, never a model choice.
 # Algorithm: PPO.
 # Why these settings: the observation of the per-step modes, one decision per episode;
-# learning_rate 0.001 and log_std_init -1: the grid's default guess,
-# not yet confirmed by `tt-curves search` (scripts/make_action_space_configs.py SEARCHED); gamma 0 (one decision per episode); VecNormalize on
+# learning_rate 0.001 and log_std_init -2 were chosen by
+# `tt-curves search` on 16 validation scenarios of the training distribution (results/action-spaces/search.md;
+# the planar arm reuses the PUMA's choice); gamma 0 (one decision per episode); VecNormalize on
 # observations and rewards; reward_cap 10 (the bounded training reward: a step costs at most
 # 10 per simulated second, a stop that for every second it cut off; see the script).
 name: planar_gains_episode
@@ -24,7 +25,7 @@ policy: MlpPolicy
 hyperparameters: {learning_rate: 0.001, n_steps: 10, batch_size: 20, n_epochs: 10, gamma: 0.0, gae_lambda: 1.0, clip_range: 0.2, ent_coef: 0.0}
 policy_kwargs:
   net_arch: [64, 64]
-  log_std_init: -1.0
+  log_std_init: -2.0
 total_timesteps: 1000
 n_envs: 2
 vec_env: batched

@@ -114,7 +114,7 @@ mode). ``torque_scale`` defaults to ``nominal_torque_scale`` = ``{torque_scale}`
 percentile of what the nominal controller adds to ``g(q)`` on the nominal scenario, halved until SB3's
 first exploration (per-step Gaussian actions of std 0.135) finishes 19 of 20 nominal episodes
 (``tt_envs.envs.scales``). The motors still clamp at ``torque_limit``. ``gravity_compensation=False``:
-the raw torques ``a * torque_scale``, whose default is then the torque limit.
+the raw torques ``a * torque_scale``, whose default is then the torque limit.{torque_note}
 
 ``"impedance"``: ``Box(-1, 1, ({n},), float32)``, a task-space impedance action (robosuite's OSC and
 Isaac Lab's operational-space controller, ``impedance_mode="fixed"``). Each agent step moves the tool's
@@ -337,6 +337,8 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
     #: How the impedance modes turn the spring into torques (``tt_envs.control.impedance``): ``"serial"``
     #: (``J^T`` and the task inertia from ``M``) or ``"parallel"`` (the inverse Jacobian).
     impedance_form: str = "serial"
+    #: What the default ``torque_scale`` costs, where it costs something (the Action Space text).
+    torque_scale_note: str = ""
     #: What the motors are, for the docs (``"6 joint torques"``).
     motor_description: str = "motor torques"
     #: The robot's own defaults of the impedance parameters (``ImpedanceConfig``'s keys).
@@ -428,6 +430,7 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
             cfg = ImpedanceConfig.of(None, cls.impedance_defaults)
             text = ACTION_MODES_DOC.format(
                 motors=cls.motor_description, torque_scale=list(cls.nominal_torque_scale), n=len(cls.axis_names),
+                torque_note=(" " + cls.torque_scale_note) if cls.torque_scale_note else "",
                 n2=2 * len(cls.axis_names), axes="``[" + ", ".join(cls.axis_names) + "]``",
                 form=IMPEDANCE_FORMS_DOC[cls.impedance_form], **{k: getattr(cfg, k) for k in ImpedanceConfig.keys()})
             doc = doc.replace(marker, marker + "\n" + textwrap.indent(text, "    "), 1)

@@ -269,6 +269,10 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     nominal_torque_scale = (0.57, 0.57, 0.8, 0.67, 0.67, 0.8)  # derive_torque_scale (envs/scales.py)
     motor_description = "6 leg forces"
     impedance_form = "parallel"
+    torque_scale_note = ("On the platform that safety costs authority: at this scale the six legs push at most "
+                         "3.6 N along z (every ``|a| = 1``), under the task's 10 N, so a torque agent cannot press "
+                         "as asked; ``torque_scale`` 3 x larger reaches 10.8 N, and the same exploration then "
+                         "finishes 11 of 20 episodes (nothing holds the platform: noise integrates into a tumble).")
     shared_defaults = {"episode_length": 12.0}
     max_physics_dt = (0.002, "too coarse for the closed-chain constraints (solref 4 ms needs at least 2 steps)")
     # The camera looks down on the plane: draw the markers just above it and the force as the push
