@@ -10,7 +10,6 @@ import pytest
 import tt_envs
 from agents.config import ConfigError, load_config, validate
 from agents.envs import bounded_reward, make_vec_env, steps_per_episode
-from agents.heldout import evaluate_trained
 from agents.train import new_model, untrained_policy
 from tt_envs.wrappers import EnvFactory
 
@@ -115,9 +114,40 @@ def test_safe_start_acts_exactly_zero_with_the_configured_spread(algorithm):
 
 
 @pytest.mark.parametrize("cfg_path", STUDY, ids=lambda p: p.stem)
-def test_no_untrained_study_policy_ends_a_heldout_episode_early(cfg_path):
-    """The first point of every learning curve: the untrained policy (PPO or SAC) on the full held-out set."""
+def test_every_untrained_study_policy_is_the_zero_action(cfg_path):
+    """The first point of every learning curve (PPO or SAC) acts exactly the zero action, on any observation,
+    through its fresh observation statistics: what the next test runs on the held-out sets."""
     cfg = load_config(cfg_path)
-    res = evaluate_trained(untrained_policy(cfg), cfg["eval"]["heldout"])
+    policy = untrained_policy(cfg)
+    obs = np.random.default_rng(0).normal(0, 100, (32, *policy.observation_space.shape)).astype(np.float32)
+    action, _ = policy.predict(obs)
+    assert action.shape == (32, *policy.action_space.shape) and not action.any()
+
+
+def _zero_action_settings() -> dict[str, tuple[str, dict, str]]:
+    """The study's distinct (env, keywords, held-out set), the training draw left out."""
+    out = {}
+    for path in STUDY:
+        cfg = load_config(path, check_env=False)
+        kw = {k: v for k, v in cfg["env_kwargs"].items() if k != "randomize"}
+        out[f"{cfg['env_id']} {sorted(kw.items())}"] = (cfg["env_id"], kw, cfg["eval"]["heldout"])
+    return out
+
+
+ZERO = _zero_action_settings()
+
+
+@pytest.mark.parametrize("key", sorted(ZERO))
+def test_no_untrained_study_policy_ends_a_heldout_episode_early(key):
+    """The zero action (every untrained study policy, above) on each full held-out set, once per distinct
+    env setting of the study's configs: no episode ends early."""
+    from agents.config import load_heldout_set
+    from agents.envs import heldout_env_kwargs
+    from agents.heldout import evaluate_heldout
+
+    env_id, kw, heldout = ZERO[key]
+    hs = load_heldout_set(heldout, env_id)
+    res = evaluate_heldout(None, env_id, heldout_env_kwargs(env_id, kw, hs.env_kwargs), hs.scenarios)
+    assert res["n_scenarios"] == 20
     assert res["n_diverged"] + res["n_force_limit"] == 0, [r["name"] for r in res["per_scenario"]
                                                            if r["diverged"] or r["force_limit_exceeded"]]
