@@ -93,9 +93,9 @@ class StepBuffers:
         # Force-sensor model (scenario): the controller sees F + mask (bias + noise[k]).
         self._noise = z("sensor.noise", (N, n))
         self._bias = z("sensor.bias", n)
-        # What the action adds to (residual) or replaces (torque) the law's output.
-        impedance = self.action_mode.startswith("impedance")
-        self._law_on = self.action_mode not in ("torque", "impedance", "impedance_variable")
+        # What the action adds to (residual) or replaces (torque, impedance) the law's output: the law runs
+        # in the gains and residual modes only.
+        self._law_on = self.action_mode in ("gains", "residual")
         self._tau_offset = z("act.tau_offset", nu)
         self._tau_script = np.zeros(nu)
         self._gain_log10 = z("act.log10", len(self.action_gains))
@@ -106,7 +106,7 @@ class StepBuffers:
         self._imp_MinvJT = z("act.MinvJT", (n, model.nv))
         if self.action_mode == "gains":
             k_act = len(self.action_gains)
-        elif impedance:
+        elif self.action_mode.startswith("impedance"):
             k_act = n if self.action_mode == "impedance" else 2 * n
         else:
             k_act = nu
