@@ -404,11 +404,10 @@ def validate(raw: Mapping[str, Any], *, check_env: bool = True) -> dict[str, Any
     cfg["tune"] = tune
 
     if check_env:
-        timing = _check_env(cfg["env_id"], cfg["env_kwargs"])
+        agent_dt, episode_length = _check_env(cfg["env_id"], cfg["env_kwargs"])
         # A floor on a per-step reward makes a stop cost one floored step: cheaper than finishing a poor
         # episode, the loophole the env's termination cost closes. One decision per episode it is exact:
         # the episode's one reward is floored either way, which is what reward_cap does there too.
-        agent_dt, episode_length = timing
         _need(rf is None or agent_dt >= episode_length,
               f"reward_floor={rf!r} on a per-step config (agent_dt {agent_dt:g} s < episode_length {episode_length:g} "
               "s) makes ending early cheaper than finishing; use reward_cap (a bounded reward, cost per simulated "

@@ -30,7 +30,13 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from tt_envs.control.impedance import IMPEDANCE_OFF, IMPEDANCE_PARALLEL, IMPEDANCE_SERIAL, ImpedanceConfig
+from tt_envs.control.impedance import (
+    IMPEDANCE_OFF,
+    IMPEDANCE_PARALLEL,
+    IMPEDANCE_SERIAL,
+    ImpedanceConfig,
+    damping_into,
+)
 from tt_envs.control.table import Controller, ControllerSpec, JacobianKind
 from tt_envs.envs import adapt
 from tt_envs.envs.buffers import PythonStepRecord, StepBuffers
@@ -330,8 +336,9 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
     workspace_diameter: float = math.nan
     #: ``"torque"`` mode's default ``torque_scale`` (N m or N per unit action, per motor), derived from the
     #: nominal controller: each motor's 99th percentile of ``|tau - g(q)|`` over the nominal scenario (what
-    #: the law adds to gravity compensation while it tracks and presses), rounded up to two significant
-    #: digits. ``tt_envs.envs.scales.derive_torque_scale`` recomputes it; a test holds the two equal.
+    #: the law adds to gravity compensation while it tracks and presses), halved until SB3's first exploration
+    #: is safe, rounded up to two significant digits. ``tt_envs.envs.scales.derive_torque_scale`` recomputes
+    #: it; a test holds the two equal.
     #: Empty (a robot not yet measured): the torque limit.
     nominal_torque_scale: tuple[float, ...] = ()
     #: How the impedance modes turn the spring into torques (``tt_envs.control.impedance``): ``"serial"``
@@ -615,7 +622,7 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         self._imp_target[:] = self._x
         self._imp_err[:] = 0.0
         self._imp_kp[:] = self.impedance.kp
-        self._imp_kd[:] = 2.0 * self.impedance.damping_ratio * np.sqrt(self.impedance.kp)
+        damping_into(self._imp_kp, self.impedance.damping_ratio, self._imp_kd)
         adapt.adapt_reset(self._adapt_state, self._adapt_hist, self._adapt_coef, self._tool_pos,
                           self._surface_normal0)
         self._F[:] = 0.0

@@ -40,6 +40,7 @@ from typing import Any, NamedTuple
 
 import mujoco
 
+from tt_envs.control.impedance import damping_into
 from tt_envs.jit import as_python, cache_root, file_digest, njit, source_digest
 from tt_envs.tasks.kernels import phase_angle
 
@@ -150,7 +151,7 @@ def apply_action(act, law) -> None:
         if act.mode == 4:
             for i in range(n):
                 act.kp[i] = act.kp0[i] * 10.0 ** (a[n + i] * act.decades)
-                act.kd[i] = 2.0 * act.damping_ratio * math.sqrt(act.kp[i])
+            damping_into(act.kp, act.damping_ratio, act.kd)
     else:
         for i in range(a.size):
             act.tau_offset[i] = a[i] * act.scale[i]
