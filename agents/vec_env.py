@@ -43,37 +43,33 @@ class BatchedVecEnv(VecEnv):
     # ------------------------------------------------------------ stepping
     def reset(self) -> np.ndarray:
         v = self.vector_env
+        obs = []
         for i in range(self.num_envs):
-            _, self.reset_infos[i] = v._reset_env(i, self._seeds[i], self._options[i] or None)
-        if v._recs is None:
-            v._compile()
+            o, self.reset_infos[i] = v.reset_env(i, self._seeds[i], self._options[i] or None)
+            obs.append(o)
         self._reset_seeds()
         self._reset_options()
-        return v._obs.copy()
+        return np.stack(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = self.vector_env._check_actions(actions)
+        self._actions = self.vector_env.check_actions(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
         v = self.vector_env
         if self._actions is None:
             raise RuntimeError("step_wait() needs step_async(actions) first")
         actions, self._actions = self._actions, None
-        k0 = v._k.copy()
-        v._advance(actions, v._all)
-        terminated, truncated = v._ended_flags(v._all)
-        rewards = v._reward.astype(np.float32)
-        dones = terminated | truncated
-        infos = [v._env_info(i, int(k0[i])) for i in range(self.num_envs)]
-        obs = v._obs.copy()
+        out = v.step_envs(actions)
+        dones = out.terminated | out.truncated
+        obs, infos = out.obs, out.infos
         for i in np.flatnonzero(dones):
             i = int(i)
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            infos[i]["TimeLimit.truncated"] = bool(out.truncated[i] and not out.terminated[i])
             infos[i]["terminal_observation"] = obs[i].copy()
-            obs[i], self.reset_infos[i] = v._reset_env(i)
+            obs[i], self.reset_infos[i] = v.reset_env(i)
         for i in np.flatnonzero(~dones):
             infos[int(i)]["TimeLimit.truncated"] = False
-        return obs, rewards, dones, infos
+        return obs, out.rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:
         self.vector_env.close()

@@ -92,7 +92,8 @@ def _nominal_law(spec: ControllerSpec, windup_limit: float) -> Law:
 
 
 def _serial_cost_laws(env: Any, module: Any, windup_hc: float, windup_tt: float) -> dict[str, Any]:
-    return {name: (_nominal_law(module.CONTROLLERS[name], windup), env._J)
+    J = env.control_inputs().J
+    return {name: (_nominal_law(module.CONTROLLERS[name], windup), J)
             for name, windup in (("hybrid", windup_hc), ("target_tracking", windup_tt))}
 
 
@@ -103,11 +104,11 @@ def _stewart_cost_laws(env: Any) -> dict[str, Any]:
     from tt_envs.envs import stewart as st
     from tt_envs.robots.stewart import ForwardKinematics, invert_kernel, rotation_exp, rotation_xyz
 
-    plat = env.platform
-    p, R = env._x[0:3].copy(), rotation_xyz(env._x[3:6])
+    plat, now = env.platform, env.control_inputs()
+    p, R = now.x[0:3], rotation_xyz(now.x[3:6])
     Jinv, J, q, work = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros(6), np.zeros((6, 6))
     tt, hc = (_nominal_law(st.CONTROLLERS[name], st.WINDUP_LIMIT) for name in ("target_tracking", "hybrid"))
-    args = (env._X_e, env._V_e, env._F_e, env.desired_force, env._g, env.dt_physics)
+    args = (now.X_e, now.V_e, now.F_e, now.desired_force, now.g, now.dt)
     tau = np.zeros(6)
 
     def tt_step():
@@ -122,12 +123,12 @@ def _stewart_cost_laws(env: Any) -> dict[str, Any]:
     laws: dict[str, Any] = {"target_tracking": tt_step, "hybrid": hc_step}
     if env.pose_source != "fk":
         return laws
-    env._sense()  # fills the leg readings q_meas, qd_meas (the FK pose source)
-    q_meas, qd_meas = env._q_meas.copy(), env._qd_meas.copy()
-    dt = env.dt_physics
-    p_prev = p - dt * env._v[0:3]
-    R_prev = rotation_exp(-dt * env._v[3:6]) @ R
-    fk = ForwardKinematics(plat, tol=env._fk.tol, max_iter=env._fk.max_iter)
+    legs = env.leg_readings()  # what the FK pose source solves from
+    q_meas, qd_meas = legs.lengths, legs.speeds
+    dt = now.dt
+    p_prev = p - dt * now.v[0:3]
+    R_prev = rotation_exp(-dt * now.v[3:6]) @ R
+    fk = ForwardKinematics(plat, tol=env.fk_tolerance, max_iter=env.fk_max_iterations)
     v = np.zeros(6)
 
     def fk_pose():
@@ -175,8 +176,9 @@ def controller_cost(env: Any, n_calls: int = 2000, repeats: int = 5) -> dict[str
     for label, item in cost_laws(base).items():
         if isinstance(item, tuple):
             law, J = item
-            out[label] = 1e6 * law_kernel_seconds(law, J, base._X_e, base._V_e, base._F_e, base.desired_force,
-                                                  base._g, base.dt_physics, n_calls=n_calls, repeats=repeats)
+            now = base.control_inputs()
+            out[label] = 1e6 * law_kernel_seconds(law, J, now.X_e, now.V_e, now.F_e, now.desired_force, now.g,
+                                                  now.dt, n_calls=n_calls, repeats=repeats)
             continue
         best = math.inf
         for _ in range(repeats):

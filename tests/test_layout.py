@@ -163,3 +163,40 @@ def test_no_private_name_is_imported_across_packages():
                 bad += [f"{module}: from {node.module} import {a.name}" for a in node.names
                         if a.name.startswith("_") and not a.name.startswith("__")]
     assert not bad, bad
+
+
+#: Private attributes of objects that are not ours, read outside tt_envs, with why: the namedtuple API
+#: (public by its own convention) and Optuna's trial id and storage, which its public API does not give a
+#: running trial's heartbeat (agents/storage.py).
+FOREIGN_PRIVATE = {"_replace", "_asdict", "_fields", "_trial_id", "_storage"}
+
+
+def private_reads(path: Path) -> list[str]:
+    """``obj._name`` reads in ``path`` whose object is not ``self`` or ``cls`` (the class's own state)."""
+    bad = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if not isinstance(node, ast.Attribute):
+            continue
+        name = node.attr
+        if not name.startswith("_") or name.startswith("__") or name in FOREIGN_PRIVATE:
+            continue
+        if isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"):
+            continue
+        bad.append(f"{path.name}:{node.lineno}: {ast.unparse(node)}")
+    return bad
+
+
+def test_no_private_attribute_is_read_across_packages():
+    """The benchmarks, the agents' vector adapter and the studies drive the envs through public
+    methods (``control_inputs``, ``leg_readings``, ``reset_env``, ``step_envs``, ``step_info``), so the
+    envs' buffers can change without breaking them (issue 32)."""
+    bad = [hit for module, path in MODULES.items() if module.split(".")[0] != "tt_envs"
+           for hit in private_reads(path)]
+    assert not bad, bad
+
+
+def test_the_private_read_check_sees_reads(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text("def f(env):\n    a = env._J\n    b = env.unwrapped._x[0]\n    env._sense()\n"
+                     "class C:\n    def g(self):\n        return self._y, cls_like._replace()\n")
+    assert private_reads(probe) == ["probe.py:2: env._J", "probe.py:3: env.unwrapped._x", "probe.py:4: env._sense"]

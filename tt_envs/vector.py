@@ -55,7 +55,7 @@ import os
 import threading
 import weakref
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -65,13 +65,14 @@ from numba.typed import List as TypedList
 
 from tt_envs.envs import sync
 from tt_envs.envs.base import OUT_INFO, TargetTrackEnv
+from tt_envs.envs.episode import episode_flags
 from tt_envs.envs.records import OUT_FLAGS, OUT_FLOATS, Batch, batch_slot, out_float_slices, out_float_width
 from tt_envs.jit import njit
 from tt_envs.registry import robot as find_robot
 from tt_envs.validation import is_integer
 
-__all__ = ["SPIN_US", "PlanarVectorEnv", "PumaVectorEnv", "StepTeam", "StewartVectorEnv", "TargetTrackVectorEnv",
-           "max_threads"]
+__all__ = ["SPIN_US", "EnvSteps", "PlanarVectorEnv", "PumaVectorEnv", "StepTeam", "StewartVectorEnv",
+           "TargetTrackVectorEnv", "max_threads"]
 
 #: Default ``spin_us``: a helper polls this long for the next step before it blocks. It covers the
 #: caller's work between two steps in a training loop (a policy's forward pass on a batch: a few hundred
@@ -191,12 +192,12 @@ def _gather_step(out_float, out_flags, gains, k, n_physics, stepped, shown, rewa
     ``out.k``): ``rewards``, ``terminated``, ``truncated`` of the envs in ``stepped`` (0 / False
     elsewhere), and into ``floats`` (the float fields, then the gains) and ``flags`` (the flag fields),
     a column per env, those of the envs in ``shown`` (0 / False elsewhere). ``counts``: how many envs
-    in ``stepped`` ended (the flags of ``TargetTrackEnv._end_step``), how many are in ``shown``."""
+    in ``stepped`` ended (``episode.episode_flags``), how many are in ``shown``."""
     n_float, n_gain, n_flag = out_float.shape[1], gains.shape[1], out_flags.shape[1]
     ended = n_shown = 0
     for b in range(stepped.size):
-        term = stepped[b] and (out_flags[b, _DIVERGED] or out_flags[b, _FORCE_EXCEEDED])
-        trunc = stepped[b] and not term and k[b, 0] >= n_physics
+        term, trunc = episode_flags(out_flags[b, _DIVERGED], out_flags[b, _FORCE_EXCEEDED], k[b, 0], n_physics)
+        term, trunc = stepped[b] and term, stepped[b] and trunc
         terminated[b], truncated[b] = term, trunc
         rewards[b] = out_float[b, _REWARD] if stepped[b] else 0.0
         ended += term or trunc
@@ -217,6 +218,20 @@ _REWARD = out_float_slices(1)["reward"][0]
 if any(width == "n" for _, width in OUT_FLOATS[:[name for name, _ in OUT_FLOATS].index("reward")]):
     raise RuntimeError("records.OUT_FLOATS: 'reward' must lie before the fields of task width")
 _DIVERGED, _FORCE_EXCEEDED = OUT_FLAGS.index("diverged"), OUT_FLAGS.index("force_exceeded")
+
+
+class EnvSteps(NamedTuple):
+    """One agent step of every env of a vector env, as :meth:`TargetTrackVectorEnv.step_envs` gives it."""
+
+    #: ``(num_envs, obs size)``, a copy.
+    obs: np.ndarray
+    #: ``(num_envs,)`` float64.
+    rewards: np.ndarray
+    #: ``(num_envs,)`` bool each: the episode flags (``envs/episode.py``).
+    terminated: np.ndarray
+    truncated: np.ndarray
+    #: Each env's ``info``, as its own ``step`` builds it.
+    infos: list[dict[str, Any]]
 
 
 def _check_count(name: str, value: Any, hi: int | None = None) -> int:
@@ -297,8 +312,6 @@ class TargetTrackVectorEnv(VectorEnv):
         slices, flag_row = out_float_slices(self._n_task), {name: i for i, name in enumerate(OUT_FLAGS)}
         self._reward = a["out.float"][:, slices["reward"][0]]
         self._k = a["out.k"][:, 0]
-        self._diverged = a["out.flags"][:, flag_row["diverged"]]
-        self._force_exceeded = a["out.flags"][:, flag_row["force_exceeded"]]
         self._ended = a["out.flags"][:, flag_row["ended"]]
         # Where _gather's blocks hold each info entry: the float fields' rows, then the gains'.
         n_float = out_float_width(self._n_task)
@@ -338,7 +351,7 @@ class TargetTrackVectorEnv(VectorEnv):
         self._team = StepTeam(self.envs[0]._step_fns.batch_step, (recs, self._actions, self._active, self._ok),
                               helpers, self.spin_us)
 
-    def _check_actions(self, actions: Any) -> np.ndarray:
+    def check_actions(self, actions: Any) -> np.ndarray:
         """``actions`` copied into the step's float64 ``(num_envs, k)`` input buffer; refuses other kinds, shapes and
         non-finite entries (naming the envs), before any env steps. Values outside [-1, 1] are clipped
         by the compiled step."""
@@ -360,7 +373,9 @@ class TargetTrackVectorEnv(VectorEnv):
     def _advance(self, actions: np.ndarray, active: np.ndarray) -> None:
         """One agent step of every env with ``active[b]`` (checked actions), in one compiled call."""
         if self._team is None:
-            raise RuntimeError("step() needs reset() first")
+            if any(env._rec is None for env in self.envs):
+                raise RuntimeError("step() needs reset() first")
+            self._compile()
         over = active & self._ended
         if over.any():
             raise RuntimeError(f"env(s) {np.flatnonzero(over).tolist()} have ended and were not reset: "
@@ -370,24 +385,30 @@ class TargetTrackVectorEnv(VectorEnv):
         self._active[...] = active
         self._ok[:] = True
         self._team.run()
-        if not self._ok.all():  # unreachable after _check_actions; the compiled step's own guard
+        if not self._ok.all():  # unreachable after check_actions; the compiled step's own guard
             raise ValueError(f"env(s) {np.flatnonzero(~self._ok).tolist()} refused non-finite actions")
 
-    def _reset_env(self, i: int, seed: int | None = None, options: dict[str, Any] | None = None
-                   ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Reset env ``i`` (Python, as a single env); its observation is also its row of the batch."""
+    def reset_env(self, i: int, seed: int | None = None, options: dict[str, Any] | None = None
+                  ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset env ``i`` alone (Python, as a single env: its ``reset``), for a caller that drives the
+        resets itself (``autoreset_mode=DISABLED``, as ``agents.vec_env`` does). Its observation is
+        also its row of the batch."""
         return self.envs[i].reset(seed=seed, options=options)
 
-    def _env_info(self, i: int, k0: int) -> dict[str, Any]:
-        """Env ``i``'s ``info`` of the step that began at physics step ``k0``, as the single env's
-        ``step`` builds it (with ``episode_metrics`` and ``scenario`` if its episode ended)."""
-        env = self.envs[i]
-        o = env._out
-        info = env._info(k0)
-        if o.diverged.item() or o.force_exceeded.item() or o.k.item() >= env.n_physics:
-            info["episode_metrics"] = env.episode_metrics()
-            info["scenario"] = dict(env.scenario)
-        return info
+    def step_envs(self, actions: Any) -> EnvSteps:
+        """One agent step of every env, with no reset (``autoreset_mode=DISABLED``: every env must
+        be running), and each env's ``info`` as the single env's ``step`` builds it
+        (``TargetTrackEnv.step_info``): the form of an SB3 ``VecEnv``. :meth:`step` is Gymnasium's."""
+        if self.autoreset_mode != AutoresetMode.DISABLED:
+            raise RuntimeError(f"step_envs() leaves resets to the caller: build with autoreset_mode=DISABLED "
+                               f"(this one has {self.autoreset_mode.value})")
+        a = self.check_actions(actions)
+        k0 = self._k.copy()
+        self._advance(a, self._all)
+        rewards, terminated, truncated, _, _ = self._gather(self._all, self._none)
+        infos = [env.step_info(int(k)) for env, k in zip(self.envs, k0, strict=True)]
+        return EnvSteps(obs=self._obs.copy(), rewards=rewards, terminated=terminated, truncated=truncated,
+                        infos=infos)
 
     def _gather(self, stepped: np.ndarray, shown: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                                         dict[str, Any], int]:
@@ -426,15 +447,14 @@ class TargetTrackVectorEnv(VectorEnv):
 
     def _per_env_info(self, infos: dict[str, Any], shown: np.ndarray, ended: np.ndarray, k0: np.ndarray
                       ) -> dict[str, Any]:
-        """``infos`` with the per-env entries: the robot's own step entries (``_step_info``) of the envs in
+        """``infos`` with the per-env entries: the robot's own step entries (``_robot_info``) of the envs in
         ``shown``, ``episode_metrics`` and ``scenario`` of the envs in ``ended``."""
-        extra = self.envs[0]._extra_info
+        extra = self.envs[0]._has_robot_info
         for i in np.flatnonzero((shown & extra) | ended):
             env = self.envs[i]
-            more = env._step_info(int(k0[i])) if extra and shown[i] else {}
+            more = env._robot_info(int(k0[i])) if extra and shown[i] else {}
             if ended[i]:
-                more["episode_metrics"] = env.episode_metrics()
-                more["scenario"] = dict(env.scenario)
+                more.update(env._end_info())
             infos = self._add_info(infos, more, int(i))
         return infos
 
@@ -469,16 +489,14 @@ class TargetTrackVectorEnv(VectorEnv):
                              f"num_envs={n} dicts (or None)")
         infos: dict[str, Any] = {}
         for i in np.flatnonzero(mask):
-            _, info = self._reset_env(int(i), seeds[i], per_env[i])
+            _, info = self.reset_env(int(i), seeds[i], per_env[i])
             infos = self._add_info(infos, info, int(i))
         self._autoreset[mask] = False
-        if self._recs is None and all(env._rec is not None for env in self.envs):
-            self._compile()
         return self._obs.copy(), infos
 
     def step(self, actions: Any):
         """One agent step of every env in one compiled call (see the module docstring for autoreset)."""
-        a = self._check_actions(actions)
+        a = self.check_actions(actions)
         k0 = self._k.copy()
         mode = self.autoreset_mode
         resetting = self._autoreset if mode == AutoresetMode.NEXT_STEP else self._none
@@ -488,33 +506,26 @@ class TargetTrackVectorEnv(VectorEnv):
         if not same_step:
             rewards, terminated, truncated, infos, n_ended = self._gather(stepped, stepped)
             done = terminated | truncated
-            if n_ended or self.envs[0]._extra_info:
+            if n_ended or self.envs[0]._has_robot_info:
                 infos = self._per_env_info(infos, stepped, done, k0)
         else:
             # SAME_STEP: an env that ended reports its step info in final_info only, its reset info on top.
-            terminated, truncated = self._ended_flags(stepped)
+            _, terminated, truncated, _, _ = self._gather(stepped, self._none)
             done = terminated | truncated
             rewards, terminated, truncated, infos, _ = self._gather(stepped, stepped & ~done)
             infos = self._per_env_info(infos, stepped & ~done, self._none, k0)
             final_obs = self._obs.copy()
             for i in np.flatnonzero(done):
                 i = int(i)
-                infos = self._add_info(infos, {"final_obs": final_obs[i], "final_info": self._env_info(i, int(k0[i]))},
-                                       i)
-                _, info = self._reset_env(i)
+                infos = self._add_info(infos, {"final_obs": final_obs[i],
+                                               "final_info": self.envs[i].step_info(int(k0[i]))}, i)
+                _, info = self.reset_env(i)
                 infos = self._add_info(infos, info, i)
         for i in np.flatnonzero(resetting):
-            _, info = self._reset_env(int(i))
+            _, info = self.reset_env(int(i))
             infos = self._add_info(infos, info, int(i))
         self._autoreset = done if mode == AutoresetMode.NEXT_STEP else self._none.copy()
         return self._obs.copy(), rewards, terminated, truncated, infos
-
-    def _ended_flags(self, stepped: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """terminated, truncated of the envs in ``stepped`` after their last step (as
-        ``TargetTrackEnv._end_step``)."""
-        terminated = (self._diverged | self._force_exceeded) & stepped
-        truncated = ~terminated & (self._k >= self.n_physics) & stepped
-        return terminated, truncated
 
     def render(self) -> tuple[Any, ...]:
         return tuple(env.render() for env in self.envs)

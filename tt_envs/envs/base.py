@@ -40,6 +40,7 @@ from tt_envs.control.impedance import (
 from tt_envs.control.table import Controller, ControllerSpec, JacobianKind
 from tt_envs.envs import adapt
 from tt_envs.envs.buffers import PythonStepRecord, StepBuffers
+from tt_envs.envs.episode import episode_flags_py
 from tt_envs.envs.options import ACTION_MODES, SharedOptions, argument_rows, positive
 from tt_envs.envs.records import Batch
 from tt_envs.envs.rendering import Rendering
@@ -646,7 +647,7 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         o.in_contact[0] = False
         log = self._log
         o.x[:], o.x_des[:], o.f[:], o.f_des[:] = log["x"][0], log["x_des"][0], log["f"][0], log["f_des"][0]
-        info = self._info(0)
+        info = self.step_info(0)
         info["scenario"] = dict(self.scenario)
         self._step_fns.observe(self._rec)
         return self._out.obs.copy(), info
@@ -668,40 +669,44 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         k0 = o.k.item()
         if not self._agent_step(rec, a):
             raise ValueError(f"action contains non-finite values: {a!r}; {self._expected_action()}")
-        info = self._info(k0)
-        if o.ended[0] or self.render_mode == "human":  # the episode's end (or a window): the general path
-            return self._end_step(o.obs.copy(), o.reward.item(), info)
+        info = self.step_info(k0)
+        if self.render_mode == "human":
+            self.render()
+        if o.ended[0]:
+            return (o.obs.copy(), o.reward.item(), *self.episode_flags(), info)
         return o.obs.copy(), o.reward.item(), False, False, info
 
-    def _info(self, k0: int) -> dict[str, Any]:
+    def step_info(self, k0: int) -> dict[str, Any]:
         """``info`` of the agent step that began at physics step ``k0`` (the reset's: nothing done yet),
-        read from the step-output record that both loops write. The one place ``info`` is built: the
-        vector env calls it too."""
+        read from the step-output record both loops write, with ``episode_metrics`` and ``scenario``
+        once the episode has ended. The one place a single env's ``info`` is built: ``reset``, ``step``,
+        the vector env's per-env ``info`` and its SB3 adapter (``agents.vec_env``) all call it; the
+        vector env's batched ``info`` gathers the same :data:`OUT_INFO` fields in one compiled pass."""
         o = self._out
         info: dict[str, Any] = {"time": self.data.time, "selection": self.delta.copy(),
                                 "gains": dict(zip(self._gain_names, self._gain_vector.tolist(), strict=True))}
         for key, field, vector in OUT_INFO:
             value = getattr(o, field)
             info[key] = value.copy() if vector else value.item()
-        if self._extra_info:
-            info.update(self._step_info(k0))
+        if self._has_robot_info:
+            info.update(self._robot_info(k0))
+        if o.ended[0]:  # terminated or truncated (episode_flags): the episode's last info
+            info.update(self._end_info())
         return info
 
-    def _end_step(self, obs: np.ndarray, reward: float, info: dict[str, Any]):
+    def episode_flags(self) -> tuple[bool, bool]:
+        """``(terminated, truncated)`` of the episode now (:func:`tt_envs.envs.episode.episode_flags`)."""
         o = self._out
-        terminated = o.diverged.item() or o.force_exceeded.item()
-        truncated = (not terminated) and o.k.item() >= self.n_physics
-        if terminated or truncated:
-            info["episode_metrics"] = self.episode_metrics()
-            info["scenario"] = dict(self.scenario)
-        if self.render_mode == "human":
-            self.render()
-        return obs, reward, terminated, truncated, info
+        return episode_flags_py(o.diverged.item(), o.force_exceeded.item(), o.k.item(), self.n_physics)
 
-    #: Whether the robot adds entries to every step's ``info`` (:meth:`_step_info`).
-    _extra_info = False
+    def _end_info(self) -> dict[str, Any]:
+        """The entries an episode's last ``info`` adds."""
+        return {"episode_metrics": self.episode_metrics(), "scenario": dict(self.scenario)}
 
-    def _step_info(self, k0: int) -> dict[str, Any]:
+    #: Whether the robot adds entries to every step's ``info`` (:meth:`_robot_info`).
+    _has_robot_info = False
+
+    def _robot_info(self, k0: int) -> dict[str, Any]:
         """Robot-specific ``info`` entries of the agent step that began at physics step ``k0``."""
         return {}
 

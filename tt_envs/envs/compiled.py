@@ -41,6 +41,7 @@ from typing import Any, NamedTuple
 import mujoco
 
 from tt_envs.control.impedance import damping_into
+from tt_envs.envs.episode import episode_flags
 from tt_envs.jit import as_python, cache_root, file_digest, njit, source_digest
 from tt_envs.tasks.kernels import phase_angle
 
@@ -211,7 +212,8 @@ def finish_step(cfg, out, log, task, k0: int, stop: int) -> None:
     m = k1 - k0
     out.contact_fraction[0] = n_contact / m if m > 0 else 0.0
     out.in_contact[0] = m > 0 and n_contact == m
-    out.ended[0] = stop != 0 or k1 >= cfg.n_physics
+    terminated, truncated = episode_flags(out.diverged[0], out.force_exceeded[0], k1, cfg.n_physics)
+    out.ended[0] = terminated or truncated
     kl = max(k1 - 1, 0)
     for i in range(n):
         out.x[i] = log.x[kl, i]

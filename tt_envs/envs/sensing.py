@@ -5,11 +5,36 @@ state, for what happens outside the step (reset, scripted torque policies, tests
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 
 from tt_envs.jit import as_python
 from tt_envs.tasks.kernels import contact_force, terrain_contact
+
+
+@dataclass(frozen=True)
+class ControlInputs:
+    """What the inner loop's law reads at the current physics step, as copies (DESIGN's names): for
+    benchmarks and analysis that run a law outside the step (``baselines.bench``)."""
+
+    #: Task pose ``X^a`` and velocity.
+    x: np.ndarray
+    v: np.ndarray
+    #: ``J`` (serial arms) or, legs x task, ``J^-1`` (the parallel robot).
+    J: np.ndarray
+    #: Pose and velocity errors, masked by the selection ``S``.
+    X_e: np.ndarray
+    V_e: np.ndarray
+    #: Force error ``F^d - F``, masked by ``I - S`` (the true force, not the sensor's).
+    F_e: np.ndarray
+    #: Desired force ``F^d``.
+    desired_force: np.ndarray
+    #: Gravity torques ``g(q)``.
+    g: np.ndarray
+    #: Physics step (s).
+    dt: float
 
 
 class Sensing:
@@ -20,6 +45,12 @@ class Sensing:
     def _sense(self) -> None:
         r = self._records
         as_python(self._hooks[0])(r.robot, r.mj, r.state, self._k)
+
+    def control_inputs(self) -> ControlInputs:
+        """The law's inputs the last sensing left (``reset``'s or the last physics step's), copied."""
+        return ControlInputs(x=self._x.copy(), v=self._v.copy(), J=self._J.copy(), X_e=self._X_e.copy(),
+                             V_e=self._V_e.copy(), F_e=self._F_e.copy(), desired_force=self.desired_force.copy(),
+                             g=self._g.copy(), dt=float(self.dt_physics))
 
     def _pose_error(self, x_d: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
         as_python(self._hooks[1])(self._records.robot, x_d, x, out)

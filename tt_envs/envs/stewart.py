@@ -120,6 +120,13 @@ class StewartRobot(NamedTuple):
     dang: np.ndarray
 
 
+class LegReadings(NamedTuple):
+    """The platform's measured legs (:meth:`StewartPlaneEnv.leg_readings`)."""
+
+    lengths: np.ndarray
+    speeds: np.ndarray
+
+
 class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     r"""Stewart platform pressing a plane (the paper's parallel case study, Tables 6-8, Figs. 9-10).
 
@@ -320,8 +327,8 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
                 reason="Newton converges in a few iterations from the last pose; 1000 only hides a failure")
 
         self.platform = StewartPlatform(platform_mass=PLATFORM_MASS, legs=LEG_MASSES)
-        self._fk = ForwardKinematics(self.platform, tol=check_positive("fk_tolerance", fk_tolerance),
-                                     max_iter=fk_max_iterations)
+        self.fk_tolerance, self.fk_max_iterations = check_positive("fk_tolerance", fk_tolerance), int(fk_max_iterations)
+        self._fk = ForwardKinematics(self.platform, tol=self.fk_tolerance, max_iter=self.fk_max_iterations)
         self.pose_source = pose_source
         self.gravity = bool(gravity)
 
@@ -437,9 +444,15 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
                                  self._slide_qadr_i, self._free_qadr, self._q_meas, self._leg_R, self._leg_Jinv,
                                  self._leg_q)
 
-    _extra_info = True
+    def leg_readings(self) -> LegReadings:
+        """The leg lengths (m) and speeds (m/s) the last sensing measured, copied. With
+        ``pose_source="fk"`` these are what the forward kinematics solved from; with ``"sim"`` the
+        lengths are the simulated ones of the last ``info`` and the speeds are not sensed (zero)."""
+        return LegReadings(lengths=self._q_meas.copy(), speeds=self._qd_meas.copy())
 
-    def _step_info(self, k0: int) -> dict[str, Any]:
+    _has_robot_info = True
+
+    def _robot_info(self, k0: int) -> dict[str, Any]:
         info: dict[str, Any] = {}
         err = self.leg_length_error()
         self._leg_err_max = max(self._leg_err_max, err)
