@@ -75,19 +75,23 @@ CHOSEN = {
         "torque": {"learning_rate": 3e-4, "log_std_init": -3.0},
         "impedance": {"learning_rate": 3e-4, "log_std_init": -3.0},
         "impedance_variable": {"learning_rate": 3e-4, "log_std_init": -3.0},
-        "residual_tt": {"learning_rate": 3e-4, "log_std_init": -2.0},
-        "residual_hc": {"learning_rate": 3e-4, "log_std_init": -2.0},
+        "residual_tt": {"learning_rate": 1e-3, "log_std_init": -2.0},
+        "residual_hc": {"learning_rate": 3e-4, "log_std_init": -3.0},
         "gains_step": {"learning_rate": 3e-4, "log_std_init": -2.0},
         "gains_episode": {"learning_rate": 1e-3, "log_std_init": -2.0},
     },
-    "SAC": {mode: {"learning_rate": 3e-4, "log_std_init": -2.0} for mode in MODES} | {
-        "gains_step": {"learning_rate": 1e-3, "log_std_init": -3.0},
+    "SAC": {
+        "torque": {"learning_rate": 3e-4, "log_std_init": -3.0},
+        "impedance": {"learning_rate": 3e-4, "log_std_init": -3.0},
+        "impedance_variable": {"learning_rate": 3e-4, "log_std_init": -3.0},
+        "residual_tt": {"learning_rate": 3e-4, "log_std_init": -3.0},
         "residual_hc": {"learning_rate": 3e-4, "log_std_init": -2.0},
+        "gains_step": {"learning_rate": 1e-3, "log_std_init": -3.0},
+        "gains_episode": {"learning_rate": 1e-3, "log_std_init": -2.0},
     },
 }
 #: The (algorithm, mode) pairs whose CHOSEN entry a search has confirmed (results/action-spaces/search.md).
-SEARCHED = {("PPO", m) for m in ("torque", "impedance", "impedance_variable", "gains_episode")} | {
-    ("SAC", m) for m in ("gains_step", "residual_hc")}
+SEARCHED = {(a, m) for a in ALGORITHMS for m in MODES}
 
 WHY = {
     "torque": "the motor torques a * torque_scale (the nominal controller's torques beyond gravity) plus the "

@@ -8,8 +8,9 @@
 # Algorithm: SAC with the agent library's safe start (agents/safe_start.py: the untrained policy acts near zero with std
 # exp(log_std_init), as PPO's does) and no uniform warm-up (learning_starts 0).
 # Why these settings: the observation of the per-step modes, one decision per episode;
-# learning_rate 0.0003 and log_std_init -2: the grid's default guess,
-# not yet confirmed by `tt-curves search` (scripts/make_action_space_configs.py SEARCHED); gamma 0 (one decision per episode); VecNormalize on
+# learning_rate 0.001 and log_std_init -2 were chosen by
+# `tt-curves search` on 16 validation scenarios of the training distribution (results/action-spaces/search.md;
+# the planar arm reuses the PUMA's choice); gamma 0 (one decision per episode); VecNormalize on
 # observations and rewards; reward_cap 10 (the bounded training reward: a step costs at most
 # 10 per simulated second, a stop that for every second it cut off; see the script).
 name: planar_gains_episode_sac
@@ -22,7 +23,7 @@ env_kwargs:
   randomize: true
 algorithm: SAC
 policy: MlpPolicy
-hyperparameters: {learning_rate: 0.0003, buffer_size: 100000, batch_size: 64, tau: 0.02, gamma: 0.0, train_freq: 1, gradient_steps: 1, learning_starts: 0, ent_coef: auto_0.1}
+hyperparameters: {learning_rate: 0.001, buffer_size: 100000, batch_size: 64, tau: 0.02, gamma: 0.0, train_freq: 1, gradient_steps: 1, learning_starts: 0, ent_coef: auto_0.1}
 policy_kwargs:
   net_arch: [64, 64]
   log_std_init: -2.0

@@ -8,8 +8,9 @@
 # Algorithm: SAC with the agent library's safe start (agents/safe_start.py: the untrained policy acts near zero with std
 # exp(log_std_init), as PPO's does) and no uniform warm-up (learning_starts 0).
 # Why these settings: one agent step (0.02 s) and observation for all per-step modes so that only the action differs;
-# learning_rate 0.0003 and log_std_init -2: the grid's default guess,
-# not yet confirmed by `tt-curves search` (scripts/make_action_space_configs.py SEARCHED); gamma 0.98 (a ~1 s horizon: the time scale of the tracking errors); VecNormalize on
+# learning_rate 0.0003 and log_std_init -3 were chosen by
+# `tt-curves search` on 16 validation scenarios of the training distribution (results/action-spaces/search.md;
+# the planar arm reuses the PUMA's choice); gamma 0.98 (a ~1 s horizon: the time scale of the tracking errors); VecNormalize on
 # observations and rewards; reward_cap 10 (the bounded training reward: a step costs at most
 # 10 per simulated second, a stop that for every second it cut off; see the script).
 name: planar_residual_tt_sac
@@ -25,7 +26,7 @@ policy: MlpPolicy
 hyperparameters: {learning_rate: 0.0003, buffer_size: 200000, batch_size: 256, tau: 0.005, gamma: 0.98, train_freq: 8, gradient_steps: 8, learning_starts: 0, ent_coef: auto_0.1}
 policy_kwargs:
   net_arch: [64, 64]
-  log_std_init: -2.0
+  log_std_init: -3.0
 total_timesteps: 150000
 n_envs: 2
 vec_env: batched

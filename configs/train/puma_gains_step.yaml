@@ -7,8 +7,9 @@
 # learning curve only, never a model choice.
 # Algorithm: PPO.
 # Why these settings: one agent step (0.02 s) and observation for all per-step modes so that only the action differs;
-# learning_rate 0.0003 and log_std_init -2: the grid's default guess,
-# not yet confirmed by `tt-curves search` (scripts/make_action_space_configs.py SEARCHED); gamma 0.98 (a ~1 s horizon: the time scale of the tracking errors); VecNormalize on
+# learning_rate 0.0003 and log_std_init -2 were chosen by
+# `tt-curves search` on 16 validation scenarios of the training distribution (results/action-spaces/search.md;
+# the planar arm reuses the PUMA's choice); gamma 0.98 (a ~1 s horizon: the time scale of the tracking errors); VecNormalize on
 # observations and rewards; reward_cap 10 (the bounded training reward: a step costs at most
 # 10 per simulated second, a stop that for every second it cut off; see the script).
 name: puma_gains_step
