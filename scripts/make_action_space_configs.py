@@ -83,7 +83,7 @@ CHOSEN = {
     "SAC": {
         "torque": {"learning_rate": 3e-4, "log_std_init": -3.0},
         "impedance": {"learning_rate": 3e-4, "log_std_init": -3.0},
-        "impedance_variable": {"learning_rate": 3e-4, "log_std_init": -3.0},
+        "impedance_variable": {"learning_rate": 1e-3, "log_std_init": -3.0},
         "residual_tt": {"learning_rate": 3e-4, "log_std_init": -3.0},
         "residual_hc": {"learning_rate": 3e-4, "log_std_init": -2.0},
         "gains_step": {"learning_rate": 1e-3, "log_std_init": -3.0},

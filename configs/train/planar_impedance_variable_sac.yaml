@@ -8,7 +8,7 @@
 # Algorithm: SAC with the agent library's safe start (agents/safe_start.py: the untrained policy acts near zero with std
 # exp(log_std_init), as PPO's does) and no uniform warm-up (learning_starts 0).
 # Why these settings: one agent step (0.02 s) and observation for all per-step modes so that only the action differs;
-# learning_rate 0.0003 and log_std_init -3 were chosen by
+# learning_rate 0.001 and log_std_init -3 were chosen by
 # `tt-curves search` on 16 validation scenarios of the training distribution (results/action-spaces/search.md;
 # the planar arm reuses the PUMA's choice); gamma 0.98 (a ~1 s horizon: the time scale of the tracking errors); VecNormalize on
 # observations and rewards; reward_cap 100 (the bounded training reward: a step costs at most
@@ -23,7 +23,7 @@ env_kwargs:
   randomize: true
 algorithm: SAC
 policy: MlpPolicy
-hyperparameters: {learning_rate: 0.0003, buffer_size: 200000, batch_size: 256, tau: 0.005, gamma: 0.98, train_freq: 8, gradient_steps: 8, learning_starts: 0, ent_coef: auto_0.1}
+hyperparameters: {learning_rate: 0.001, buffer_size: 200000, batch_size: 256, tau: 0.005, gamma: 0.98, train_freq: 8, gradient_steps: 8, learning_starts: 0, ent_coef: auto_0.1}
 policy_kwargs:
   net_arch: [64, 64]
   log_std_init: -3.0
