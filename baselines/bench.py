@@ -91,9 +91,9 @@ def _nominal_law(spec: ControllerSpec, windup_limit: float) -> Law:
     return spec.law(spec.selection, spec.nominal_gains, windup_limit=windup_limit, **spec.law_options)
 
 
-def _serial_cost_laws(env: Any, module: Any, windup_hc: float, windup_tt: float) -> dict[str, Any]:
+def _serial_cost_laws(env: Any, windup_hc: float, windup_tt: float) -> dict[str, Any]:
     J = env.control_inputs().J
-    return {name: (_nominal_law(module.CONTROLLERS[name], windup), J)
+    return {name: (_nominal_law(env.controllers[name], windup), J)
             for name, windup in (("hybrid", windup_hc), ("target_tracking", windup_tt))}
 
 
@@ -107,7 +107,7 @@ def _stewart_cost_laws(env: Any) -> dict[str, Any]:
     plat, now = env.platform, env.control_inputs()
     p, R = now.x[0:3], rotation_xyz(now.x[3:6])
     Jinv, J, q, work = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros(6), np.zeros((6, 6))
-    tt, hc = (_nominal_law(st.CONTROLLERS[name], st.WINDUP_LIMIT) for name in ("target_tracking", "hybrid"))
+    tt, hc = (_nominal_law(env.controllers[name], st.WINDUP_LIMIT) for name in ("target_tracking", "hybrid"))
     args = (now.X_e, now.V_e, now.F_e, now.desired_force, now.g, now.dt)
     tau = np.zeros(6)
 
@@ -162,9 +162,9 @@ def cost_laws(env: Any) -> dict[str, Any]:
 
     env = env.unwrapped
     if isinstance(env, planar.PlanarWallEnv):
-        return _serial_cost_laws(env, planar, planar.TORQUE_LIMIT, np.inf)
+        return _serial_cost_laws(env, planar.TORQUE_LIMIT, np.inf)
     if isinstance(env, puma.PumaWallEnv):
-        return _serial_cost_laws(env, puma, max(puma.TORQUE_LIMITS), 5.0 * float(env.desired_force[0]))
+        return _serial_cost_laws(env, max(puma.TORQUE_LIMITS), 5.0 * float(env.desired_force[0]))
     return _stewart_cost_laws(env)
 
 

@@ -11,7 +11,7 @@ import yaml
 
 from agents.config import ConfigError
 from agents.tune import load_gains, main, training_seeds, trials_path
-from tt_envs.envs.puma import CONTROLLERS
+from tt_envs.envs.puma import PumaWallEnv
 
 REPO = Path(__file__).resolve().parents[1]
 PUMA = REPO / "configs" / "train" / "puma_gains.yaml"
@@ -28,7 +28,7 @@ def test_tiny_search_writes_loadable_gains_in_range(tmp_path, sampler, workers):
     assert doc["budget_episodes"] == 6 and doc["n_trials"] == 3 and doc["sampler"] == sampler and doc["seed"] == 3
     assert doc["env_kwargs"]["agent_dt"] == doc["env_kwargs"]["episode_length"] == 0.2
     assert "randomize" not in doc["env_kwargs"] and doc["env_kwargs"]["action_mode"] == "gains"
-    nominal = CONTROLLERS["target_tracking"].nominal_gains
+    nominal = PumaWallEnv.controllers["target_tracking"].nominal_gains
     decades = doc["gain_decades"]
     for name, value in doc["gains"].items():
         assert nominal[name] * 10 ** -decades <= value * (1 + 1e-9)

@@ -9,7 +9,7 @@ from tt_envs.envs import planar
 
 CASES = [
     ("TargetTrack-Planar-v0", c, dict(surface="ramp", ramp_start=0.0, disturbance="force", friction=0.2))
-    for c in planar.CONTROLLERS
+    for c in planar.PlanarWallEnv.controllers
 ] + [("TargetTrack-PUMA-v0", c, dict(friction=0.2)) for c in ("target_tracking", "hybrid")] + [
     # Both pose sources and both laws; gravity (with its compensation) and friction on in some.
     ("TargetTrack-Stewart-v0", "target_tracking", dict(pose_source="fk")),

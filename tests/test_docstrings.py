@@ -66,7 +66,7 @@ def test_controller_row_and_action_gains_are_the_controller_table(cls):
     """The Arguments row names the table's controllers (default first), and the Action Space text
     gives each its action gains, in the table's order of both."""
     assert _controller_words(cls) == list(cls.controllers)
-    text = doc_sections(cls.__doc__)["Action Space"]
+    text = " ".join(doc_sections(cls.__doc__)["Action Space"].split())
     listing = text[text.index("action_gains``):"):text.index("Gains for the agent step")]
     documented = {}
     for names, gains in re.findall(r"(\w+(?: and \w+)*) ``\[([^\]]*)\]``", listing):

@@ -1,14 +1,17 @@
 """Every keyword of every env, fuzzed with bad types and out-of-range values: each is refused with a
 ValueError or TypeError that names the keyword, and every value the table marks valid is accepted.
 
-The table lists, per keyword, which of the probe values are valid; a keyword missing from it fails the
-test, so a new keyword must say how it is checked.
+The table lists, per keyword, which of the probe values are valid; a shared numeric keyword says it in
+its declaration instead (``tt_envs.envs.options.Number``: a huge value is valid unless it is ``bounded``).
+A keyword in neither fails the test, so a new keyword must say how it is checked.
 """
 
 import math
+from dataclasses import fields
 
 import pytest
 
+from tt_envs.envs.options import Number, SharedOptions
 from tt_envs.registry import ROBOTS
 
 PROBES = {"string": "abc", "bool": True, "nan": math.nan, "inf": math.inf, "negative": -1.0, "huge": 1e12,
@@ -25,21 +28,23 @@ VALID: dict[str, set[str]] = {
     "obs_history": set(),  # a count of agent steps, and it needs adaptation_obs=True
     "success": set(),  # a dict of criteria (tests/test_protective_stop.py probes its keys)
     # numbers with an upper bound (physics, workspace, memory)
-    "desired_force": set(), "friction": set(), "trajectory_amplitude": set(), "trajectory_period": set(),
+    "trajectory_amplitude": set(), "trajectory_period": set(),
     "wall_stiffness": set(), "wall_damping": set(), "plane_stiffness": set(), "plane_damping": set(),
     "ramp_height": set(), "ramp_start": set(), "ramp_length": set(), "ramp_top": set(), "stroke_speed": set(),
-    "stroke_travel": set(), "hand_angle": {"negative"}, "episode_length": set(), "physics_dt": set(),
-    "gain_decades": set(), "fk_tolerance": set(), "fk_max_iterations": set(), "steady_from": set(),
+    "stroke_travel": set(), "hand_angle": {"negative"}, "fk_tolerance": set(), "fk_max_iterations": set(),
+    "steady_from": set(),
     "disturbance_amplitude": {"huge"}, "disturbance_frequency": {"huge"},  # unused unless disturbance="force"
     "residual_scale": set(), "torque_scale": set(),
     "impedance": set(),  # a dict of parameters, and it needs an impedance action_mode (test_impedance.py)
     # numbers with no physical upper bound: any finite positive value is a valid choice
-    "hold_after": {"huge"}, "agent_dt": {"huge"},  # agent_dt >= episode_length: one decision per episode
-    "position_weight": {"huge"}, "force_weight": {"huge"}, "position_scale": {"huge"}, "force_scale": {"huge"},
-    "divergence_penalty": {"huge"}, "force_limit": {"huge"}, "safety_penalty": {"huge"},
-    "termination_cost_rate": {"huge"},
-    "max_joint_speed": {"huge"}, "gain_rate_limit": {"huge"},
+    "hold_after": {"huge"},
 }
+#: The shared numeric keywords, from their declarations (agent_dt >= episode_length is valid: one decision
+#: per episode).
+DECLARED = {f.name: (set() if f.metadata["check"].bounded else {"huge"})
+            for f in fields(SharedOptions) if isinstance(f.metadata["check"], Number)}
+assert not set(DECLARED) & set(VALID), "a declared keyword needs no row"
+VALID |= DECLARED
 
 CASES = [(r, name, probe) for r in ROBOTS for name in r.env_class().keywords() for probe in PROBES]
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import tt_envs  # noqa: F401
+from tests.oracles import stewart_sense
 from tt_envs.control.impedance import ImpedanceConfig
 from tt_envs.registry import ROBOTS
 
@@ -53,7 +54,7 @@ def _expected_parallel(env, qpos, qvel, kp, kd) -> np.ndarray:
     p, quat = qpos[fa:fa + 3], qpos[fa + 3:fa + 7]
     R = np.zeros(9)
     mujoco.mju_quat2Mat(R, quat)
-    _, J_inv = env.platform.sense_numpy(p, R.reshape(3, 3))
+    _, J_inv = stewart_sense(env.platform, p, R.reshape(3, 3))
     np.testing.assert_allclose(env._J, J_inv, rtol=1e-9, atol=1e-12)
     b = env.model.body("platform").id
     inertia = np.concatenate([np.full(3, env.model.body_mass[b]), env.model.body_inertia[b]])

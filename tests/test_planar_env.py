@@ -11,10 +11,10 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import tt_envs  # noqa: F401
 from tests.test_protective_stop import assert_divergence_stop
-from tt_envs.envs.planar import CONTROLLERS, PlanarWallEnv
+from tt_envs.envs.planar import PlanarWallEnv
 
 
-@pytest.mark.parametrize("controller", list(CONTROLLERS))
+@pytest.mark.parametrize("controller", list(PlanarWallEnv.controllers))
 def test_gymnasium_and_sb3_checkers_pass(controller):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -36,14 +36,14 @@ def test_action_zero_is_exactly_the_nominal_controller_and_one_is_a_decade():
     env = PlanarWallEnv(controller="hybrid", episode_length=0.1, gain_decades=1.0)
     env.reset(seed=0)
     env.step(np.zeros(5))
-    assert env.law.gains == CONTROLLERS["hybrid"].nominal_gains
+    assert env.law.gains == PlanarWallEnv.controllers["hybrid"].nominal_gains
     env.step(np.array([1.0, -1.0, 0.0, 0.5, 0.0]))
-    k0 = CONTROLLERS["hybrid"].nominal_gains
+    k0 = PlanarWallEnv.controllers["hybrid"].nominal_gains
     assert env.law.gains["kp"] == pytest.approx(10 * k0["kp"])
     assert env.law.gains["ki"] == pytest.approx(0.1 * k0["ki"])
     assert env.law.gains["c1"] == pytest.approx(math.sqrt(10) * k0["c1"])
     env_f = PlanarWallEnv(controller="force")
-    assert env_f.action_space.shape == (len(CONTROLLERS["force"].action_gains),)
+    assert env_f.action_space.shape == (len(PlanarWallEnv.controllers["force"].action_gains),)
 
 
 def _run(env, actions):

@@ -12,11 +12,11 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 import tt_envs  # noqa: F401
 from baselines.bench import controller_cost
 from tests.test_protective_stop import assert_divergence_stop
-from tt_envs.envs.puma import CONTROLLERS, Q_START, PumaWallEnv
+from tt_envs.envs.puma import Q_START, PumaWallEnv
 from tt_envs.robots.puma import PumaArm, matrix_to_rotvec, rotation
 
 
-@pytest.mark.parametrize("controller", list(CONTROLLERS))
+@pytest.mark.parametrize("controller", list(PumaWallEnv.controllers))
 def test_gymnasium_and_sb3_checkers_pass(controller):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -27,7 +27,7 @@ def test_gymnasium_and_sb3_checkers_pass(controller):
 
 
 def test_nominal_gains_are_the_papers():
-    hc, tt = CONTROLLERS["hybrid"].nominal_gains, CONTROLLERS["target_tracking"].nominal_gains
+    hc, tt = PumaWallEnv.controllers["hybrid"].nominal_gains, PumaWallEnv.controllers["target_tracking"].nominal_gains
     assert hc == {"kp": 6.0e3, "ki": 3.0e2, "kd": 4.0e2, "c1": 1.67e-2, "c2": 3.33e-3}   # Fig. 6's caption
     assert tt == {"kp": 1.0e2, "ki": 1.0, "kd": 2.0e-1, "c1": 2.0e3, "c2": 1.0e1}        # Fig. 7's caption
     # The paper's own check (docs/design.md, Control laws): HC's force-loop gains are TT's.
@@ -86,13 +86,13 @@ def test_action_zero_is_exactly_the_nominal_controller_and_one_is_a_decade():
     env = PumaWallEnv(controller="target_tracking", episode_length=0.1)
     env.reset(seed=0)
     env.step(np.zeros(5))
-    assert env.law.gains == CONTROLLERS["target_tracking"].nominal_gains
+    assert env.law.gains == PumaWallEnv.controllers["target_tracking"].nominal_gains
     env.step(np.array([1.0, -1.0, 0.0, 0.5, 0.0]))
-    k0 = CONTROLLERS["target_tracking"].nominal_gains
+    k0 = PumaWallEnv.controllers["target_tracking"].nominal_gains
     assert env.law.gains["kp"] == pytest.approx(10 * k0["kp"])
     assert env.law.gains["ki"] == pytest.approx(0.1 * k0["ki"])
     assert env.law.gains["c1"] == pytest.approx(math.sqrt(10) * k0["c1"])
-    for c, spec in CONTROLLERS.items():
+    for c, spec in PumaWallEnv.controllers.items():
         assert PumaWallEnv(controller=c).action_space.shape == (len(spec.action_gains),)
 
 

@@ -14,10 +14,10 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import tt_envs  # noqa: F401
 from baselines.bench import controller_cost
-from tt_envs.envs.stewart import CONTROLLERS, StewartPlaneEnv
+from tt_envs.envs.stewart import StewartPlaneEnv
 
 
-@pytest.mark.parametrize("controller", list(CONTROLLERS))
+@pytest.mark.parametrize("controller", list(StewartPlaneEnv.controllers))
 def test_gymnasium_and_sb3_checkers_pass(controller):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -29,22 +29,23 @@ def test_gymnasium_and_sb3_checkers_pass(controller):
 
 def test_nominal_gains():
     # The paper's c_F = -0.05 is written with the reaction force: ours is +0.05.
-    assert CONTROLLERS["target_tracking"].nominal_gains == {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c_f": 0.05}
+    table = StewartPlaneEnv.controllers
+    assert table["target_tracking"].nominal_gains == {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c_f": 0.05}
     # HC keeps TT's position loop; its force loop matches TT's at home: c1 = c2 = 0.05 * sum_i w_iz^2.
-    assert CONTROLLERS["hybrid"].nominal_gains == {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c1": 0.235, "c2": 0.235}
-    assert CONTROLLERS["position"].nominal_gains == CONTROLLERS["hybrid"].nominal_gains
+    assert table["hybrid"].nominal_gains == {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c1": 0.235, "c2": 0.235}
+    assert table["position"].nominal_gains == table["hybrid"].nominal_gains
 
 
 def test_action_zero_is_nominal_and_action_layout_per_controller():
     env = StewartPlaneEnv(controller="target_tracking", episode_length=0.1)
     env.reset(seed=0)
     env.step(np.zeros(4))
-    assert env.law.gains == CONTROLLERS["target_tracking"].nominal_gains
+    assert env.law.gains == StewartPlaneEnv.controllers["target_tracking"].nominal_gains
     env.step(np.array([1.0, 0.0, -1.0, 0.5]))
     assert env.law.gains["kp"] == pytest.approx(1000.0) and env.law.gains["kd"] == pytest.approx(1.0)
-    for c in CONTROLLERS:
+    for c in StewartPlaneEnv.controllers:
         shape = StewartPlaneEnv(controller=c, episode_length=0.1).action_space.shape
-        assert shape == (len(CONTROLLERS[c].action_gains),)
+        assert shape == (len(StewartPlaneEnv.controllers[c].action_gains),)
 
 
 @pytest.mark.parametrize("kwargs, exc, match", [

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from tests.oracles import stewart_gravity_leg_forces, stewart_leg_lengths_eq13, stewart_sense
 from tt_envs.envs.stewart import LEG_MASSES, PLATFORM_MASS, StewartPlaneEnv
 from tt_envs.robots.stewart import (
     BASE_ANGLES,
@@ -61,7 +62,7 @@ def test_geometry_is_tables_6_and_7():
 @pytest.mark.parametrize("p, ang", POSES[:6])
 def test_leg_lengths_equal_eq13_as_printed(p, ang):
     R = rotation_xyz(ang)
-    np.testing.assert_allclose(PLAT.leg_lengths(p, R), PLAT.leg_lengths_eq13(p, R), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(PLAT.leg_lengths(p, R), stewart_leg_lengths_eq13(PLAT, p, R), rtol=0, atol=1e-14)
 
 
 @pytest.mark.parametrize("p, ang", POSES[:6])
@@ -248,7 +249,7 @@ def test_gravity_compensation_holds_platform_and_legs_at_rest(p, ang):
     mujoco.mj_forward(m, d)
     unbalanced = np.abs(d.qacc).max()
     assert unbalanced > 1.0
-    d.ctrl[:] = PLAT.gravity_leg_forces(p, R, m.opt.gravity)
+    d.ctrl[:] = stewart_gravity_leg_forces(PLAT, p, R, m.opt.gravity)
     mujoco.mj_forward(m, d)
     assert np.abs(d.qacc).max() < 1e-3 * unbalanced   # constraint softness only (see above)
 
@@ -260,7 +261,7 @@ def test_compiled_kernels_equal_the_numpy_reference(p, ang):
     R = rotation_xyz(ang)
     Jinv, q = np.zeros((6, 6)), np.zeros(6)
     PLAT.sense(p, R, Jinv, q)
-    q_ref, Jinv_ref = PLAT.sense_numpy(p, R)
+    q_ref, Jinv_ref = stewart_sense(PLAT, p, R)
     np.testing.assert_allclose(q, q_ref, rtol=0, atol=1e-15)
     np.testing.assert_allclose(Jinv, Jinv_ref, rtol=0, atol=1e-15)
     J, work, x = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros(6)
@@ -279,7 +280,7 @@ def test_gravity_kernel_equals_the_numpy_statics(p, ang):
     Jinv = PLAT.inverse_jacobian(p, R)
     out = np.zeros(6)
     PLAT.gravity_into(np.asarray(p, dtype=float), R, g, Jinv, out)
-    np.testing.assert_allclose(out, PLAT.gravity_leg_forces(p, R, g), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(out, stewart_gravity_leg_forces(PLAT, p, R, g), rtol=1e-12, atol=1e-12)
     PLAT.gravity_into(np.asarray(p, dtype=float), R, np.zeros(3), Jinv, out)
     np.testing.assert_array_equal(out, 0.0)
 

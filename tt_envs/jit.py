@@ -60,6 +60,11 @@ def file_digest(paths: Iterable[Path]) -> str:
     return h.hexdigest()
 
 
+def package_root() -> Path:
+    """The tt_envs package's folder (resolved): what ``source_digest`` covers."""
+    return _PACKAGE
+
+
 @functools.cache
 def source_digest() -> str:
     """A digest of every ``.py`` file of the tt_envs package (about 1 ms): part of each cache key."""

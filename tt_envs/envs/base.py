@@ -21,6 +21,7 @@ buffers, their records and the step made over them) and ``rendering``.
 from __future__ import annotations
 
 import math
+import re
 import textwrap
 from collections.abc import Mapping, Sequence
 from types import MappingProxyType
@@ -37,7 +38,14 @@ from tt_envs.control.impedance import (
     ImpedanceConfig,
     damping_into,
 )
-from tt_envs.control.table import Controller, ControllerSpec, JacobianKind
+from tt_envs.control.table import (
+    Controller,
+    ControllerSpec,
+    JacobianKind,
+    LawGains,
+    controller_docs,
+    controller_table,
+)
 from tt_envs.envs import adapt
 from tt_envs.envs.buffers import PythonStepRecord, StepBuffers
 from tt_envs.envs.episode import episode_flags_py
@@ -189,6 +197,17 @@ def reject_unknown(cls_name: str, unknown: Mapping[str, Any], allowed: Sequence[
         raise TypeError(f"{cls_name} got unknown keyword(s) {sorted(unknown)}; allowed keywords: {sorted(allowed)}")
 
 
+class classproperty:  # noqa: N801 (read as an attribute)
+    """A read-only attribute computed from the class, read alike on the class and on an instance."""
+
+    def __init__(self, fget: Any) -> None:
+        self.fget = fget
+        self.__doc__ = fget.__doc__
+
+    def __get__(self, obj: Any, cls: type | None = None) -> Any:
+        return self.fget(type(obj) if cls is None else cls)
+
+
 class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
     """Base class; see the robot modules for the user-facing documentation."""
 
@@ -196,12 +215,24 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
 
     #: Task axis names, e.g. ``("x", "y", "theta")``; set by the subclass.
     axis_names: tuple[str, ...] = ()
-    #: The robot's controller table, keyword -> row (:mod:`tt_envs.control.table`); set by the subclass.
-    controllers: Mapping[str, ControllerSpec] = MappingProxyType({})
+    #: The robot's nominal gains of each law it offers, controller keyword -> entry (the first is the
+    #: default controller); set by the subclass. With ``task_selection`` the data its controller table
+    #: (``controllers``) is derived from (:mod:`tt_envs.control.table`).
+    law_gains: Mapping[str, LawGains] = MappingProxyType({})
+    #: The task's selection mask over ``axis_names`` (1 position, 0 force-controlled); set by the subclass.
+    task_selection: tuple[float, ...] = ()
     #: Controller keywords the robot refuses on purpose, with the reason (``{allowed}`` is filled in).
     refused_controllers: Mapping[str, str] = MappingProxyType({})
-    #: What the robot's ``_sense`` can hand a law as ``J`` (``ControllerSpec.jacobian``).
+    #: What the robot's ``_sense`` can hand a law as ``J`` (``ControllerSpec.jacobian``), and which of them it
+    #: computes first (the other by inversion).
     jacobians: tuple[JacobianKind, ...] = ("J",)
+    native_jacobian: JacobianKind = "J"
+
+    @classproperty
+    def controllers(cls) -> dict[str, ControllerSpec]:
+        """The robot's controller table, keyword -> row, derived from ``law_gains``, ``task_selection``,
+        ``refused_controllers`` and the law catalogue on each read (so an added gains entry is offered)."""
+        return controller_table(cls.law_gains, cls.task_selection, refused=cls.refused_controllers)
 
     def __init__(
         self,
@@ -225,6 +256,8 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
     ):
         """The robot builds the model, controller (:meth:`_build_controller`), task pieces and hooks;
         ``options`` are the shared keywords (:class:`~tt_envs.envs.options.SharedOptions`, already checked)."""
+        #: The shared keywords as resolved and checked (``SharedOptions``); what the env derives from them
+        #: (a ``None`` default made concrete) is an attribute of the same name.
         self.options = opts = options
         self.model = model
         self.data = mujoco.MjData(model)
@@ -433,6 +466,13 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         heading = "    ## Episode End\n"
         if heading in doc and "Ending early never pays" not in doc:
             doc = doc.replace(heading, heading + textwrap.indent(EPISODE_END, "    "), 1)
+        # The controller table's rows: the Arguments table's first row, the gains mode's Action Space text.
+        if cls.law_gains and "## Arguments" in doc and "| controller |" not in doc:
+            row, paragraph = controller_docs(cls.controllers, cls.native_jacobian)
+            head = re.search(r"^    ## Arguments\n(?:.*\n){2}", doc, flags=re.M)
+            doc = doc[:head.end()] + f"    {row}\n" + doc[head.end():]
+            heading = "    ## Action Space\n"
+            doc = doc.replace(heading, heading + textwrap.indent(paragraph, "    ") + "\n\n", 1)
         marker = '    That is ``action_mode="gains"`` (the default).\n'
         if marker in doc and "``\"impedance\"``: ``Box" not in doc:
             cfg = ImpedanceConfig.of(None, cls.impedance_defaults)

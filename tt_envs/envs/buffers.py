@@ -6,7 +6,7 @@ the reference loop) and the step made over those records (``envs/compiled.py``).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, get_type_hints
 
 import numpy as np
 from gymnasium import spaces
@@ -31,6 +31,10 @@ from tt_envs.envs.records import (
     step_record,
     take_batch_slot,
 )
+
+#: ``StepConfig``'s fields and their types (float, int), and the env attributes of another name.
+_STEP_CONFIG_TYPES: dict[str, type] = dict(get_type_hints(StepConfig))
+_STEP_CONFIG_SOURCES = {"dt": "dt_physics"}
 
 
 class PythonStepRecord(NamedTuple):
@@ -204,15 +208,7 @@ class StepBuffers:
                     F_e=self._F_e, F_meas=self._F_meas, F_e_meas=self._F_e_meas, normal=self._normal, v_t=self._v_t,
                     f_world=self._f_world, f_on_tool=self._f_on_tool, f_dist=self._f_dist, zero3=self._zero3,
                     tau=self._tau)
-        # Every scalar as the one type its field has: a user's int force_limit would otherwise type (and
-        # compile, and cache) a second step.
-        cfg = StepConfig(dt=float(self.dt_physics), n_physics=int(self.n_physics), frame_skip=int(self.frame_skip),
-                         episode_length=float(self.episode_length), position_weight=float(self.position_weight),
-                         force_weight=float(self.force_weight), position_scale=float(self.position_scale),
-                         force_scale=float(self.force_scale), divergence_penalty=float(self.divergence_penalty),
-                         force_limit=float(self.force_limit), safety_penalty=float(self.safety_penalty),
-                         termination_cost_rate=float(self.termination_cost_rate),
-                         max_joint_speed=float(self.max_joint_speed), max_pose_error=float(self.max_pose_error))
+        cfg = self._step_config()
         records = PythonStepRecord(mj, self._robot_record(), task, law.state, act,
                                    SensorState(noise=self._noise, bias=self._bias), st, EpisodeLog(**self._log), cfg,
                                    self._out, AdaptState(on=bool(self.adaptation_obs), size=adapt.SIZE,
@@ -224,6 +220,19 @@ class StepBuffers:
         self._gain_names, self._gain_vector = law.gain_names, law.gain_vector
         self._agent_step = (_quiet(self._step_fns.agent_step) if python else
                             self._compiled_entry(self._step_fns.agent_step, self._rec))
+
+    def _step_config(self) -> StepConfig:
+        """The episode constants, filled by field name: the env's value of that name (the one it resolved,
+        e.g. a ``None`` default made concrete; ``dt`` is ``dt_physics``) or else the keyword's own
+        (``env.options``). So a keyword the step reads needs only its ``StepConfig`` field here."""
+        values = {}
+        for name, kind in _STEP_CONFIG_TYPES.items():
+            attr = _STEP_CONFIG_SOURCES.get(name, name)
+            value = self.__dict__[attr] if attr in self.__dict__ else getattr(self.options, name)
+            # Every scalar as the one type its field has: a user's int force_limit would otherwise type
+            # (and compile, and cache) a second step.
+            values[name] = kind(value)
+        return StepConfig(**values)
 
     @staticmethod
     def _compiled_entry(dispatcher: Any, rec: StepRecord) -> Any:

@@ -42,7 +42,7 @@ import mujoco
 
 from tt_envs.control.impedance import damping_into
 from tt_envs.envs.episode import episode_flags
-from tt_envs.jit import as_python, cache_root, file_digest, njit, source_digest
+from tt_envs.jit import as_python, cache_root, file_digest, njit, package_root, source_digest
 from tt_envs.tasks.kernels import phase_angle
 
 #: ``act.mode`` of each ``action_mode`` keyword value.
@@ -289,9 +289,11 @@ def _step_module(hooks: tuple[Callable, ...]) -> ModuleType:
         module.__dict__["__hooks__"] = dict(zip(_NAMES, hooks, strict=True))
         exec(compile(text, str(_TEMPLATE), "exec"), module.__dict__)  # noqa: S102 (our own template)
         return module
-    # The key names the hooks and, for modules outside the package (the package is in source_digest),
-    # their files' bytes: an edited test module gets a fresh step.
-    outside = [Path(sys.modules[m].__file__) for m, _ in paths if not m.startswith("tt_envs.")]
+    # The key names the hooks and, for files outside the package's folder (the package is in
+    # source_digest), their bytes: an edited test module, or a law found in a folder added to the law
+    # catalogue's path, gets a fresh step.
+    files = [Path(sys.modules[m].__file__).resolve() for m, _ in paths]
+    outside = [f for f in files if not f.is_relative_to(package_root())]
     key = hashlib.sha256("\n".join([*(f"{m}:{q}" for m, q in paths), file_digest(outside)]).encode()).hexdigest()[:20]
     digest = source_digest()[:16]
     name = f"tt_envs_step_{digest}_{key}"

@@ -7,7 +7,11 @@ pickling. Each env's docstring gets the shared rows of its ``## Arguments`` tabl
 (:func:`argument_rows`), with that robot's defaults, so the table stays equal to the code (a test
 holds it so).
 
-A new shared keyword is one field here (with its ``doc`` and check) and its use in the base class.
+A new shared keyword is one field here (with its ``doc`` and its check: a :class:`Number` declaration,
+or a line of :meth:`SharedOptions._check` for a rule a declaration cannot say) and its use. The env keeps
+the resolved options (``env.options``); a keyword the compiled step reads also gets its field in
+``StepConfig`` (``envs/records.py``), which is filled by name from the env or its options
+(``StepBuffers._build_step``), and its use in the step (docs/design.md, *Where a change goes*).
 """
 
 from __future__ import annotations
@@ -30,9 +34,27 @@ RENDER_MODES = ("human", "rgb_array")
 MAX_OBS_HISTORY = 50
 
 
-def _opt(default: Any, doc: str, shown: str | None = None) -> Any:
-    """A field with its docstring-table text (``shown`` overrides how the default is printed)."""
-    return field(default=default, metadata={"doc": doc, "shown": shown})
+@dataclass(frozen=True)
+class Number:
+    """A numeric keyword's check, declared with its field: a real number (not a bool or a string), finite,
+    ``> 0`` (``>= 0`` with ``zero``), or ``None`` where ``optional``. ``bounded`` says whether some larger
+    value is refused elsewhere (a physical or memory bound, e.g. ``desired_force`` by what the motors can
+    push): the keyword fuzz test reads it to know whether a huge value must be accepted."""
+
+    zero: bool = False
+    optional: bool = False
+    bounded: bool = False
+
+    def __call__(self, name: str, value: Any) -> None:
+        if value is None and self.optional:
+            return
+        positive(name, value, allow_zero=self.zero)
+
+
+def _opt(default: Any, doc: str, shown: str | None = None, check: Number | None = None) -> Any:
+    """A field with its docstring-table text (``shown`` overrides how the default is printed) and its
+    declared check (run by ``SharedOptions.resolve``)."""
+    return field(default=default, metadata={"doc": doc, "shown": shown, "check": check})
 
 
 @dataclass(frozen=True)
@@ -40,15 +62,15 @@ class SharedOptions:
     """Keywords with one meaning on every robot (defaults: the robot may override them)."""
 
     gains: dict[str, float] | None = _opt(None, "dict overriding nominal gains (names as in ``nominal_gains``)")
-    desired_force: float = _opt(10.0, "N along the surface's inward normal")
-    friction: float = _opt(0.0, "Coulomb coefficient")
-    episode_length: float = _opt(15.0, "s")
-    physics_dt: float = _opt(0.001, "s")
+    desired_force: float = _opt(10.0, "N along the surface's inward normal", check=Number(bounded=True))
+    friction: float = _opt(0.0, "Coulomb coefficient", check=Number(zero=True, bounded=True))
+    episode_length: float = _opt(15.0, "s", check=Number(bounded=True))
+    physics_dt: float = _opt(0.001, "s", check=Number(bounded=True))
     agent_dt: float = _opt(0.02, "s, a whole multiple of ``physics_dt``; ``episode_length`` (or more) gives one "
-                                 "decision per episode")
+                                 "decision per episode", check=Number())
     action_mode: str = _opt("gains", 'also ``"residual"``, ``"torque"``, ``"impedance"``, ``"impedance_variable"`` '
                                      '(see Action Space)')
-    gain_decades: float = _opt(1.0, "decades of gain per unit action")
+    gain_decades: float = _opt(1.0, "decades of gain per unit action", check=Number(bounded=True))
     residual_scale: float | None = _opt(None, "N m (N) per unit residual action; ``None``: 0.1 x each motor's "
                                               "torque limit")
     torque_scale: float | None = _opt(None, '``"torque"`` mode: N m (N) per unit action; ``None``: the robot\'s '
@@ -62,32 +84,36 @@ class SharedOptions:
     randomize: bool | str | dict[str, Any] = _opt(False, "``True`` (default ranges), a scenario family "
                                                          '(``"stiffness_patches"``, ...; ``tt_envs.families``) or a '
                                                          "dict of ranges (see Randomisation)")
-    position_weight: float = _opt(1.0, "reward weight of the position error")
-    force_weight: float = _opt(1.0, "reward weight of the force error")
-    position_scale: float = _opt(0.01, "m (and rad) that count as one unit of position error")
-    force_scale: float | None = _opt(None, "N that count as one unit of force error; ``None``: ``desired_force``")
+    position_weight: float = _opt(1.0, "reward weight of the position error", check=Number(zero=True))
+    force_weight: float = _opt(1.0, "reward weight of the force error", check=Number(zero=True))
+    position_scale: float = _opt(0.01, "m (and rad) that count as one unit of position error", check=Number())
+    force_scale: float | None = _opt(None, "N that count as one unit of force error; ``None``: ``desired_force``",
+                                     check=Number(optional=True))
     divergence_penalty: float | None = _opt(None, "subtracted from the reward of the step on which the simulation "
-                                                  "diverged; ``None``: ``worst_cost_rate * episode_length``")
+                                                  "diverged; ``None``: ``worst_cost_rate * episode_length``",
+                                            check=Number(zero=True, optional=True))
     force_limit: float | None = _opt(None, "N of contact force that ends the episode; ``None``: 5 x "
-                                           "``desired_force``")
+                                           "``desired_force``", check=Number(optional=True))
     safety_penalty: float | None = _opt(None, "subtracted from the reward of the step that exceeded ``force_limit``; "
-                                              "``None``: ``worst_cost_rate * episode_length``")
+                                              "``None``: ``worst_cost_rate * episode_length``",
+                                        check=Number(zero=True, optional=True))
     termination_cost_rate: float | None = _opt(None, "cost per second charged for the time left when the episode "
                                                      "ends early (force limit, divergence); ``None``: the worst-case "
-                                                     "rate ``env.unwrapped.worst_cost_rate`` (see Episode End)")
+                                                     "rate ``env.unwrapped.worst_cost_rate`` (see Episode End)",
+                                               check=Number(zero=True, optional=True))
     gravity_compensation: bool = _opt(True, '``"torque"`` mode: add the env\'s gravity torques ``g(q)`` to ``a * '
                                             'torque_scale`` (so ``a = 0`` holds the arm); ``False``: raw torques')
     success: dict[str, float] | None = _opt(None, "overrides of the success criteria (``force_band``, "
                                                   "``overforce_margin``, ``position_tolerance``, ``min_fraction``; "
                                                   "see Success)")
-    max_joint_speed: float = _opt(100.0, "rad/s (m/s) above which the simulation counts as diverged")
+    max_joint_speed: float = _opt(100.0, "rad/s (m/s) above which the simulation counts as diverged", check=Number())
     render_mode: str | None = _opt(None, '``"human"`` or ``"rgb_array"``')
     adaptation_obs: bool = _opt(False, "add the ``adapt`` block (filtered force error and rate, tracking error, "
                                        "online stiffness estimate, contact) to the observation")
     obs_history: int = _opt(0, "agent steps of ``adapt`` history appended (``adapt_history`` block; needs "
                                "``adaptation_obs``)")
     gain_rate_limit: float | None = _opt(None, "decades per second a gain may move (gains mode); ``None``: the "
-                                               "action sets the gains at once")
+                                               "action sets the gains at once", check=Number(optional=True))
     inner_loop: str = _opt("compiled", '``"compiled"`` (numba, envs/compiled.py) or ``"python"`` (the '
                                        'reference loop)')
 
@@ -138,19 +164,10 @@ class SharedOptions:
                              f"or a float) in 0..{MAX_OBS_HISTORY} (agent steps of the adapt block)")
         if self.obs_history > 0 and not self.adaptation_obs:
             raise ValueError(f"obs_history={self.obs_history!r} needs adaptation_obs=True (it stacks that block)")
-        if self.gain_rate_limit is not None:
-            positive("gain_rate_limit", self.gain_rate_limit)
-        for name in ("desired_force", "episode_length", "physics_dt", "agent_dt", "gain_decades",
-                     "position_scale", "max_joint_speed"):
-            positive(name, getattr(self, name))
-        for name in ("friction", "position_weight", "force_weight"):
-            positive(name, getattr(self, name), allow_zero=True)
-        for name in ("divergence_penalty", "safety_penalty", "termination_cost_rate"):
-            if getattr(self, name) is not None:
-                positive(name, getattr(self, name), allow_zero=True)
-        for name in ("force_scale", "force_limit"):
-            if getattr(self, name) is not None:
-                positive(name, getattr(self, name))
+        for f in fields(self):
+            check = f.metadata["check"]
+            if check is not None:
+                check(f.name, getattr(self, f.name))
         if self.physics_dt < MIN_PHYSICS_DT:
             raise ValueError(f"physics_dt={self.physics_dt!r} must be >= {MIN_PHYSICS_DT} s: the episode log is "
                              "allocated up front, one row per physics step")

@@ -10,8 +10,7 @@ import mujoco
 import numpy as np
 from gymnasium.utils import EzPickle
 
-from tt_envs.control.laws import HybridControl, TargetTrackingSerial
-from tt_envs.control.table import ControllerSpec, ForceScaledWindup
+from tt_envs.control.table import ForceScaledWindup, LawGains
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.jit import njit
 from tt_envs.robots.planar import PlanarArm, planar_fk, planar_gravity, planar_jacobian
@@ -41,18 +40,16 @@ TORQUE_LIMIT = 150.0
 _HC_GAINS = {"kp": 500.0, "ki": 100.0, "kd": 30.0, "c1": 0.01, "c2": 0.2}
 _TT_GAINS = {"kp": 5.0, "ki": 20.0, "kd": 0.01, "c1": 2000.0, "c2": 100.0}
 
-#: The controller keywords (tt_envs.control.table). Selections over ``[x, y, theta]``; action gains are
-#: those with an effect under the selection. TT's integral is a task force: its bound follows the task.
-CONTROLLERS: dict[str, ControllerSpec] = {
-    "target_tracking": ControllerSpec(TargetTrackingSerial, (0.0, 1.0, 1.0), _TT_GAINS, ("kp", "ki", "kd", "c1", "c2"),
-                                      windup_limit=ForceScaledWindup(5.0),
-                                      law_options={"axis_weights": TT_AXIS_WEIGHTS}),
-    "hybrid": ControllerSpec(HybridControl, (0.0, 1.0, 1.0), _HC_GAINS, ("kp", "ki", "kd", "c1", "c2"),
-                             windup_limit=TORQUE_LIMIT),
-    "position": ControllerSpec(HybridControl, (1.0, 1.0, 1.0), _HC_GAINS, ("kp", "ki", "kd"),
-                               windup_limit=TORQUE_LIMIT),
-    "force": ControllerSpec(HybridControl, (0.0, 0.0, 0.0), _HC_GAINS, ("c1", "c2"), windup_limit=TORQUE_LIMIT),
+#: The laws the arm offers, with their nominal gains (tt_envs.control.table derives the controller table:
+#: these under the task's selection S = diag(0, 1, 1), then HC's position and force variants). TT's
+#: integral is a task force: its bound follows the task.
+GAINS: dict[str, LawGains] = {
+    "target_tracking": LawGains(_TT_GAINS, windup_limit=ForceScaledWindup(5.0),
+                                law_options={"axis_weights": TT_AXIS_WEIGHTS}),
+    "hybrid": LawGains(_HC_GAINS, windup_limit=TORQUE_LIMIT),
 }
+#: Selection over ``[x, y, theta]``: x (the wall normal) force-controlled.
+SELECTION = (0.0, 1.0, 1.0)
 
 #: Default randomisation range of the surface offset (m, > 0 opens a gap; tt_envs/scenarios.py).
 OFFSET_RANGE = (-0.001, 0.001)
@@ -80,12 +77,6 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     ``agent_dt`` (20 ms).
 
     ## Action Space
-    ``Box(-1, 1, (k,), float32)``, one entry per gain of the chosen controller (``env.unwrapped.
-    action_gains``): hybrid and target_tracking ``[kp, ki, kd, c1, c2]``, position ``[kp, ki, kd]``,
-    force ``[c1, c2]`` (the force loop's gains are ``kp c1`` and ``ki c2``). Gains for the agent step
-    are ``K = K0 * 10 ** (a * gain_decades)``: ``a = 0`` is exactly the nominal controller.
-    Non-finite actions or a wrong shape raise ``ValueError``; values outside [-1, 1] are clipped.
-
     That is ``action_mode="gains"`` (the default).
 
     ## Observation Space
@@ -147,7 +138,6 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     ## Arguments
     | keyword | default | meaning |
     |---|---|---|
-    | controller | ``"target_tracking"`` | also ``"hybrid"``, ``"position"`` (HC, S = I), ``"force"`` (HC, S = 0) |
     | surface | ``"flat"`` | ``"flat"`` or ``"ramp"`` (position disturbance) |
     | ramp_height | 0.01 | m, toward the arm |
     | ramp_start | 0.15 | m along y above ``y0`` where the ramp begins |
@@ -168,7 +158,8 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
     | wall_damping | 30.0 | N s/m |
     """
 
-    controllers = CONTROLLERS
+    law_gains = GAINS
+    task_selection = SELECTION
     scenario_keywords = {"stiffness": "wall_stiffness", "damping": "wall_damping"}
     max_desired_force = 300.0  # N the motors can push along x at the start pose (the limit is 305 N)
     axis_names = ("x", "y", "theta")

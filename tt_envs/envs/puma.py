@@ -11,8 +11,7 @@ import mujoco
 import numpy as np
 from gymnasium.utils import EzPickle
 
-from tt_envs.control.laws import HybridControl, TargetTrackingSerial
-from tt_envs.control.table import ControllerSpec, ForceScaledWindup
+from tt_envs.control.table import ForceScaledWindup, LawGains
 from tt_envs.envs.base import TargetTrackEnv, check_positive
 from tt_envs.envs.mjc import mj_jac_site
 from tt_envs.jit import njit
@@ -53,19 +52,16 @@ ARMATURE = (0.0, 0.0, 0.0, 0.4, 0.4, 0.4)
 _HC_GAINS = {"kp": 6.0e3, "ki": 3.0e2, "kd": 4.0e2, "c1": 1.67e-2, "c2": 3.33e-3}
 _TT_GAINS = {"kp": 1.0e2, "ki": 1.0, "kd": 2.0e-1, "c1": 2.0e3, "c2": 1.0e1}
 
-#: The controller keywords (tt_envs.control.table). Selections over ``[x, y, z, rx, ry, rz]``; action gains
-#: are those with an effect under the selection. TT's integral is a task force: its bound follows the task.
-CONTROLLERS: dict[str, ControllerSpec] = {
-    "target_tracking": ControllerSpec(TargetTrackingSerial, (0.0, 1.0, 1.0, 1.0, 1.0, 1.0), _TT_GAINS,
-                                      ("kp", "ki", "kd", "c1", "c2"), windup_limit=ForceScaledWindup(5.0),
-                                      law_options={"axis_weights": TT_AXIS_WEIGHTS}),
-    "hybrid": ControllerSpec(HybridControl, (0.0, 1.0, 1.0, 1.0, 1.0, 1.0), _HC_GAINS,
-                             ("kp", "ki", "kd", "c1", "c2"), windup_limit=max(TORQUE_LIMITS)),
-    "position": ControllerSpec(HybridControl, (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), _HC_GAINS, ("kp", "ki", "kd"),
-                               windup_limit=max(TORQUE_LIMITS)),
-    "force": ControllerSpec(HybridControl, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), _HC_GAINS, ("c1", "c2"),
-                            windup_limit=max(TORQUE_LIMITS)),
+#: The laws the arm offers, with their nominal gains (tt_envs.control.table derives the controller table:
+#: these under the task's selection, then HC's position and force variants). TT's integral is a task
+#: force: its bound follows the task.
+GAINS: dict[str, LawGains] = {
+    "target_tracking": LawGains(_TT_GAINS, windup_limit=ForceScaledWindup(5.0),
+                                law_options={"axis_weights": TT_AXIS_WEIGHTS}),
+    "hybrid": LawGains(_HC_GAINS, windup_limit=max(TORQUE_LIMITS)),
 }
+#: Selection over ``[x, y, z, rx, ry, rz]``: x (the wall normal) force-controlled.
+SELECTION = (0.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 
 
 #: Default randomisation range of the surface offset (m, > 0 opens a gap; tt_envs/scenarios.py).
@@ -123,7 +119,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
 
     **Controllers.** ``hybrid``: Raibert-Craig HC, Eq. 4 (one 6x6 solve with ``J`` per step);
     ``target_tracking``: TT, Eq. 5 (``J^T`` only), both with the paper's PUMA gains
-    (``CONTROLLERS``, the env's controller table) and TT's virtual spring and damper
+    (``GAINS``, from which the controller table is derived) and TT's virtual spring and damper
     equal on all six axes (``TT_AXIS_WEIGHTS``: the paper's scalar ``c1``, ``c2`` on the
     orientation too; with the wrist's rotor inertia the 2000 N m/rad spring is a 70 rad/s mode,
     well inside the 1 ms step). ``position`` and ``force`` are HC with ``S = I`` and ``S = 0``.
@@ -144,12 +140,6 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     ``agent_dt`` (20 ms).
 
     ## Action Space
-    ``Box(-1, 1, (k,), float32)``, one entry per gain of the chosen controller (``env.unwrapped.
-    action_gains``): hybrid and target_tracking ``[kp, ki, kd, c1, c2]``, position ``[kp, ki, kd]``,
-    force ``[c1, c2]`` (the force loop's gains are ``kp c1`` and ``ki c2``). Gains for the agent step
-    are ``K = K0 * 10 ** (a * gain_decades)``: ``a = 0`` is exactly the nominal controller.
-    Non-finite actions or a wrong shape raise ``ValueError``; values outside [-1, 1] are clipped.
-
     That is ``action_mode="gains"`` (the default).
 
     ## Observation Space
@@ -211,7 +201,6 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     ## Arguments
     | keyword | default | meaning |
     |---|---|---|
-    | controller | ``"target_tracking"`` | also ``"hybrid"``, ``"position"`` (HC, S = I), ``"force"`` (HC, S = 0) |
     | trajectory_amplitude | 0.1 | m (A), 0 to 0.2; the z stroke is 2A upward |
     | trajectory_period | 8.0 | s (T) |
     | hold_after | 12.0 | s; z is held from then on |
@@ -219,7 +208,8 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     | wall_damping | 30.0 | N s/m |
     """
 
-    controllers = CONTROLLERS
+    law_gains = GAINS
+    task_selection = SELECTION
     scenario_keywords = {"stiffness": "wall_stiffness", "damping": "wall_damping"}
     max_desired_force = 400.0  # N the motors can push along x at the start pose (the limit is 414 N)
     axis_names = ("x", "y", "z", "rx", "ry", "rz")

@@ -10,8 +10,7 @@ import mujoco
 import numpy as np
 from gymnasium.utils import EzPickle
 
-from tt_envs.control.laws import HybridControl, TargetTrackingParallel
-from tt_envs.control.table import ControllerSpec
+from tt_envs.control.table import LawGains
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.envs.options import MAX_PHYSICS_STEPS
 from tt_envs.jit import njit
@@ -62,15 +61,13 @@ LEG_MASSES = LegMasses(cylinder=0.3, cylinder_com=0.3, rod=0.15, rod_com=0.3)
 _TT_GAINS = {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c_f": 0.05}
 _HC_GAINS = {"kp": 100.0, "ki": 1.0, "kd": 10.0, "c1": 0.235, "c2": 0.235}
 
-#: The controller keywords (tt_envs.control.table). TT takes the J^-1 the platform senses; HC takes
-#: J = (J^-1)^-1, an inversion every step. ``position`` is HC with S = I (z held at the plane).
-CONTROLLERS: dict[str, ControllerSpec] = {
-    "target_tracking": ControllerSpec(TargetTrackingParallel, PAPER_SELECTION, _TT_GAINS, ("kp", "ki", "kd", "c_f"),
-                                      jacobian="J_inv", windup_limit=WINDUP_LIMIT),
-    "hybrid": ControllerSpec(HybridControl, PAPER_SELECTION, _HC_GAINS, ("kp", "ki", "kd", "c1", "c2"),
-                             windup_limit=WINDUP_LIMIT),
-    "position": ControllerSpec(HybridControl, (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), _HC_GAINS, ("kp", "ki", "kd"),
-                               windup_limit=WINDUP_LIMIT),
+#: The laws the platform offers, with their nominal gains (tt_envs.control.table derives the controller
+#: table: these under PAPER_SELECTION, then HC's position variant, S = I with z held at the plane; its
+#: force variant is refused, FORCE_REJECTED). TT takes the J^-1 the platform senses; HC takes
+#: J = (J^-1)^-1, an inversion every step.
+GAINS: dict[str, LawGains] = {
+    "target_tracking": LawGains(_TT_GAINS, windup_limit=WINDUP_LIMIT, law="target_tracking_parallel"),
+    "hybrid": LawGains(_HC_GAINS, windup_limit=WINDUP_LIMIT),
 }
 
 
@@ -167,7 +164,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
 
     Gravity is off by default (the paper's claim is that only the kineto-static model is used);
     ``gravity=True`` simulates -9.81 m/s^2 along z and every controller adds the same leg-space
-    gravity compensation ``g`` (:meth:`StewartPlatform.gravity_leg_forces`, a solve with ``J^-T``).
+    gravity compensation ``g`` (:meth:`StewartPlatform.gravity_into`, a solve with ``J^-T``).
 
     ``inner_loop="compiled"`` (default) runs the 1 kHz loop in numba (``envs/compiled.py``, with the
     hooks ``_sense_kernel``, ``_pose_error_kernel``, ``_task_wrench_kernel`` at the bottom of this
@@ -175,12 +172,6 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     same kinematics kernels (``robots/stewart.py``).
 
     ## Action Space
-    ``Box(-1, 1, (k,), float32)``, one entry per gain of the chosen controller (``env.unwrapped.
-    action_gains``): target_tracking ``[kp, ki, kd, c_f]``, hybrid ``[kp, ki, kd, c1, c2]``,
-    position ``[kp, ki, kd]``. Gains for the agent step are ``K = K0 * 10 ** (a * gain_decades)``:
-    ``a = 0`` is exactly the nominal controller. Non-finite actions or a wrong shape raise
-    ``ValueError``; values outside [-1, 1] are clipped.
-
     That is ``action_mode="gains"`` (the default).
 
     ## Observation Space
@@ -249,7 +240,6 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     ## Arguments
     | keyword | default | meaning |
     |---|---|---|
-    | controller | ``"target_tracking"`` | also ``"hybrid"`` (HC, ``J = (J^-1)^-1``), ``"position"`` (HC, S = I) |
     | pose_source | ``"simulator"`` | ``"simulator"`` or ``"fk"`` (numerical FK on the simulated leg lengths) |
     | gravity | ``False`` | simulate gravity and add leg-space gravity compensation |
     | trajectory_amplitude | 0.2 | m (A); 0 holds x at 0 |
@@ -261,9 +251,11 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     | steady_from | 2.0 | s, start of the steady-state window of the episode metrics |
     """
 
-    controllers = CONTROLLERS
+    law_gains = GAINS
+    task_selection = PAPER_SELECTION
     refused_controllers = {"force": FORCE_REJECTED}
     jacobians = ("J", "J_inv")   # _sense gives J^-1 and inverts it for a law that takes J
+    native_jacobian = "J_inv"
     scenario_keywords = {"stiffness": "plane_stiffness", "damping": "plane_damping"}
     max_desired_force = 5000.0  # N the legs can push along z at home (the limit is 5308 N)
     axis_names = ("x", "y", "z", "rx", "ry", "rz")

@@ -12,8 +12,8 @@ Pose: ``p`` (world position of H) and ``R`` (platform orientation); the task vec
 Rz(rz)`` (:func:`euler_xyz`, :func:`rotation_xyz`). Their rates map to the world angular
 velocity with the appendix's ``B`` matrix (:func:`euler_rate_matrix`), ``omega = B d(angles)/dt``.
 
-* Leg lengths, Eq. 13: ``q_i = |p + R n_i - m_i|`` (Eq. 12 expanded is :meth:`StewartPlatform.
-  leg_lengths_eq13`, equal to rounding).
+* Leg lengths, Eq. 13: ``q_i = |p + R n_i - m_i|`` (Eq. 12 expanded, term by term, is the tests'
+  reference, ``tests/oracles.py``: equal to rounding).
 * Inverse Jacobian, Eq. 18 with its two column blocks swapped to our ``[v; omega]`` order:
   ``qdot = J^-1 [v; omega]``, row ``i = [w_i^T, ((R n_i) x w_i)^T]`` with ``w_i`` the unit leg
   vector (Eq. 16). By virtual work ``J^-T tau`` is the wrench about H the leg forces exert on the
@@ -23,8 +23,8 @@ velocity with the appendix's ``B`` matrix (:func:`euler_rate_matrix`), ``omega =
   solving ``J^-1 [dp; dtheta] = q_measured - q(p, R)`` (the Jacobian of the leg lengths with respect
   to that increment is exactly ``J^-1``). Warm-started from the last solution it converges in one
   or two iterations per millisecond; iteration count and residual are reported.
-* Gravity compensation in leg space (:meth:`StewartPlatform.gravity_leg_forces`): the leg forces
-  that hold platform and legs at rest, from the statics of the UPS legs (derivation in the method).
+* Gravity compensation in leg space (:meth:`StewartPlatform.gravity_into`): the leg forces that
+  hold platform and legs at rest, from the statics of the UPS legs (derivation in the method).
 
 Everything here works on plain numpy arrays. The 1 kHz hot path (leg lengths and ``J^-1``, the FK
 Newton loop, the velocity solve, the inversion HC needs, the gravity compensation, Euler angles,
@@ -32,8 +32,7 @@ Newton loop, the velocity solve, the inversion HC needs, the gravity compensatio
 :func:`velocity_kernel`, :func:`jacobian_kernel`, :func:`gravity_kernel`, :func:`euler_xyz_into`,
 :func:`euler_rate_matrix_into`, :func:`wrap_angle`) that allocate nothing; both of the env's inner
 loops (Python and compiled) call them. A singular ``J^-1`` falls back to :func:`pinv_kernel`. The
-numpy methods (:meth:`StewartPlatform.leg_lengths`, :meth:`StewartPlatform.sense_numpy`,
-:meth:`StewartPlatform.gravity_leg_forces`) are the readable reference the tests hold them to.
+readable NumPy references the tests hold them to are test code (``tests/oracles.py``), not shipped.
 """
 
 from __future__ import annotations
@@ -304,7 +303,7 @@ def velocity_kernel(J_inv: np.ndarray, qdot: np.ndarray, work: np.ndarray, out: 
 def gravity_kernel(M: np.ndarray, N: np.ndarray, p: np.ndarray, R: np.ndarray, J_inv: np.ndarray,
                    gravity: np.ndarray, masses: np.ndarray, A: np.ndarray, work: np.ndarray, wrench: np.ndarray,
                    out: np.ndarray) -> None:
-    """:meth:`StewartPlatform.gravity_leg_forces` without allocation (``masses`` = platform, cylinder,
+    """:meth:`StewartPlatform.gravity_into`'s arithmetic without allocation (``masses`` = platform, cylinder,
     cylinder CG distance, rod, rod CG distance; ``A``, ``work`` 6x6 and ``wrench`` 6 are scratch).
     ``J_inv`` must be the one at ``(p, R)``."""
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
@@ -367,7 +366,7 @@ class LegMasses:
 class StewartPlatform:
     """The paper's platform: geometry, leg lengths (Eq. 13), ``J^-1`` (Eq. 18), statics.
 
-    ``platform_mass`` (kg, CG at H) and ``legs`` are used only by :meth:`gravity_leg_forces`.
+    ``platform_mass`` (kg, CG at H) and ``legs`` are used only by :meth:`gravity_into`.
     """
 
     n_legs = 6
@@ -404,15 +403,6 @@ class StewartPlatform:
         np.sqrt(out, out=out)
         return out
 
-    def leg_lengths_eq13(self, p: np.ndarray, R: np.ndarray) -> np.ndarray:
-        """Eq. 13 term by term as printed (for documentation and tests; :meth:`leg_lengths` is the same)."""
-        p = np.asarray(p, dtype=float)
-        out = np.empty(6)
-        for i in range(6):
-            m, rn = self.base_points[i], R @ self.platform_points[i]
-            out[i] = math.sqrt(p @ p + 2 * p @ rn - 2 * m @ rn - 2 * p @ m + m @ m + rn @ rn)
-        return out
-
     def sense(self, p: np.ndarray, R: np.ndarray, J_inv: np.ndarray, q: np.ndarray | None = None) -> np.ndarray:
         """Leg lengths (returned; written into ``q`` if given) and ``J^-1`` (into ``J_inv``) at one pose.
 
@@ -424,14 +414,6 @@ class StewartPlatform:
         sense_kernel(self.base_points, self.platform_points, p, R, J_inv, q)
         return q
 
-    def sense_numpy(self, p: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The same as :meth:`sense` in plain numpy (the reference the tests compare the kernel with)."""
-        L = self.leg_vectors(np.asarray(p, dtype=float), np.asarray(R, dtype=float))
-        q = np.linalg.norm(L, axis=1)
-        w = L / q[:, None]
-        r = L + self.base_points - np.asarray(p, dtype=float)
-        return q, np.hstack((w, np.cross(r, w)))
-
     def inverse_jacobian(self, p: np.ndarray, R: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """``J^-1`` with ``qdot = J^-1 [v; omega]`` (Eq. 18, blocks swapped to our order)."""
         out = np.empty((6, 6)) if out is None else out
@@ -439,9 +421,11 @@ class StewartPlatform:
         return out
 
     # --------------------------------------------------------------------- statics
-    def gravity_leg_forces(self, p: np.ndarray, R: np.ndarray, gravity: np.ndarray,
-                           out: np.ndarray | None = None, J_inv: np.ndarray | None = None) -> np.ndarray:
-        """Leg forces ``tau_g`` that hold platform and legs at rest under ``gravity`` (m/s^2, world).
+    def gravity_into(self, p: np.ndarray, R: np.ndarray, gravity: np.ndarray, J_inv: np.ndarray,
+                     out: np.ndarray) -> np.ndarray:
+        """Leg forces ``tau_g`` that hold platform and legs at rest under ``gravity`` (m/s^2, world), through
+        the compiled :func:`gravity_kernel` (no allocation; the env's hot path). ``J_inv`` must be the one
+        at ``(p, R)``; all arrays C-contiguous float64.
 
         Leg ``i`` (cylinder + rod) turns freely about ``M_i`` except about its own axis. Moments
         about ``M_i`` then fix the transverse part of the force the leg exerts on the platform,
@@ -451,29 +435,6 @@ class StewartPlatform:
         ``h_i = m_rod (g.w_i) w_i + (c_i / q_i)(g - (g.w_i) w_i)``: one 6x6 solve with ``J^-T``.
         Every controller adds this same ``tau_g`` (the ``g`` of the laws).
         """
-        out = np.empty(6) if out is None else out
-        g = np.asarray(gravity, dtype=float)
-        if not g.any():
-            out[:] = 0.0
-            return out
-        J_inv = self.inverse_jacobian(p, R) if J_inv is None else J_inv
-        q = self.leg_lengths(p, R)
-        w = J_inv[:, 0:3]
-        r = self.leg_vectors(p, R) + self.base_points - np.asarray(p, dtype=float)   # R n_i
-        lg = self.legs
-        gw = w @ g
-        c = (lg.cylinder * lg.cylinder_com + lg.rod * (q - lg.rod_com)) / q
-        h = (lg.rod * gw)[:, None] * w + c[:, None] * (g[None, :] - gw[:, None] * w)
-        wrench = np.zeros(6)
-        wrench[0:3] = self.platform_mass * g + h.sum(axis=0)
-        wrench[3:6] = np.cross(r, h).sum(axis=0)
-        out[:] = np.linalg.solve(J_inv.T, -wrench)
-        return out
-
-    def gravity_into(self, p: np.ndarray, R: np.ndarray, gravity: np.ndarray, J_inv: np.ndarray,
-                     out: np.ndarray) -> np.ndarray:
-        """:meth:`gravity_leg_forces` through the compiled :func:`gravity_kernel` (no allocation; the
-        env's hot path). ``J_inv`` must be the one at ``(p, R)``; all arrays C-contiguous float64."""
         gravity_kernel(self.base_points, self.platform_points, p, R, J_inv, gravity, self.masses, self._gA,
                        self._gwork, self._gwrench, out)
         return out

@@ -1,4 +1,8 @@
-"""Control laws of the paper, restated with one convention (docs/design.md, Control laws).
+"""The base of every control law, and the convention they share (docs/design.md, Control laws).
+
+Each law is one file of :mod:`tt_envs.control.laws` (its kernel, its class and its docs text); this
+module holds what they share: the :class:`Law` base (gains, validation, the law's record) and the
+selection mask.
 
 Nomenclature, used throughout the package:
 
@@ -26,13 +30,24 @@ units before any Jacobian is applied (joint torque for HC and TT-parallel, task 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from types import MappingProxyType
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
 from tt_envs.control import kernels
 
 ArrayLike = Sequence[float] | np.ndarray
+
+#: The matrix a law takes as its ``J`` argument: the task Jacobian, or its inverse (the parallel law;
+#: a robot that senses ``J^-1``, the platform, inverts it for a law that takes ``J``).
+JacobianKind = Literal["J", "J_inv"]
+JACOBIAN_KINDS: tuple[JacobianKind, ...] = ("J", "J_inv")
+#: Which task axes a gain acts on: the position-controlled ones (``delta = 1``), the force-controlled
+#: ones (``delta = 0``), or both. A gains-mode action addresses the gains with an effect under the
+#: controller's selection (``Law.action_gains_for``).
+GainRole = Literal["position", "force", "both"]
+GAIN_ROLES: tuple[GainRole, ...] = ("position", "force", "both")
 
 
 def selection_matrix(delta: ArrayLike) -> np.ndarray:
@@ -55,17 +70,59 @@ class Law:
 
     A law is its kernel (``kernel``, one signature for all laws: :mod:`tt_envs.control.kernels`)
     and its record ``state`` (:class:`~tt_envs.control.kernels.LawState`: gains, integrator,
-    scratch), which the compiled step reads and writes in place.
+    scratch), which the compiled step reads and writes in place. A subclass declares what the
+    catalogue (:func:`tt_envs.control.laws.catalogue`), the controller tables and the docs read:
+    ``name``, ``gain_roles`` (its gains in action order, each with the axes it acts on), ``kernel``,
+    ``takes``, and the docs text ``short``, ``summary``, ``variants`` and ``action_note``.
     """
 
-    #: Names of the scalar gains this law uses, in the order the action vector addresses them.
-    gain_names: tuple[str, ...] = ()
-    #: The controller keyword this law answers to (used in error messages).
-    name: str = ""
+    #: The law's catalogue name, also the controller keyword a robot offers it under by default.
+    name: ClassVar[str] = ""
+    #: Each gain by name, in the order a gains-mode action addresses them, with the task axes it acts on.
+    gain_roles: ClassVar[Mapping[str, GainRole]] = MappingProxyType({})
+    #: Names of the scalar gains (``gain_roles``' keys, in order).
+    gain_names: ClassVar[tuple[str, ...]] = ()
     #: The law's compiled entry point ``kernel(state, J, X_e, V_e, F_e, F_d, g, dt, delta, out)``.
-    kernel: Any = None
-    #: Whether the output has J's row count (parallel law: J_inv is legs x task) or column count.
-    _output_rows = False
+    kernel: ClassVar[Any] = None
+    #: What the law takes as its ``J`` argument; a ``"J_inv"`` law's output has ``J_inv``'s row count.
+    takes: ClassVar[JacobianKind] = "J"
+    #: The docs' short name (``"HC"``) and one line on what the law is (``"paper Eq. 4"``).
+    short: ClassVar[str] = ""
+    summary: ClassVar[str] = ""
+    #: Further controller keywords the law offers on every robot that offers the law: the same law with
+    #: a constant selection (1 every axis position-controlled, 0 every axis force-controlled).
+    variants: ClassVar[Mapping[str, float]] = MappingProxyType({})
+    #: A remark on the law's action gains for the Action Space text (e.g. HC's effective force gains).
+    action_note: ClassVar[str] = ""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        # A bad declaration is the law author's slip: refuse it when the class is written.
+        roles = dict(cls.gain_roles)
+        if "gain_names" in cls.__dict__ and tuple(cls.__dict__["gain_names"]) != tuple(roles):
+            raise TypeError(f"{cls.__name__}: declare the gains as gain_roles (name -> role, in action order); "
+                            "gain_names is derived from it")
+        bad = {g: r for g, r in roles.items() if r not in GAIN_ROLES}
+        if bad:
+            raise TypeError(f"{cls.__name__}.gain_roles {bad}: each role must be one of {list(GAIN_ROLES)}")
+        if cls.takes not in JACOBIAN_KINDS:
+            raise TypeError(f"{cls.__name__}.takes={cls.takes!r}; choose one of {list(JACOBIAN_KINDS)}")
+        bad_variants = {k: v for k, v in dict(cls.variants).items() if v not in (0.0, 1.0)}
+        if bad_variants:
+            raise TypeError(f"{cls.__name__}.variants {bad_variants}: a variant's selection is 1 (position) or "
+                            "0 (force) on every axis")
+        cls.gain_roles = MappingProxyType(roles)
+        cls.gain_names = tuple(roles)
+        cls.variants = MappingProxyType(dict(cls.variants))
+
+    @classmethod
+    def action_gains_for(cls, delta: ArrayLike) -> tuple[str, ...]:
+        """The gains with an effect under the selection ``delta`` (what a gains-mode action addresses):
+        a position gain where some axis is position-controlled, a force gain where some axis is force-
+        controlled, a gain of both roles always."""
+        d = validate_delta(delta)
+        present = {"both"} | ({"position"} if (d == 1.0).any() else set()) | ({"force"} if (d == 0.0).any() else set())
+        return tuple(g for g, role in cls.gain_roles.items() if role in present)
 
     def __init__(self, delta: ArrayLike, gains: Mapping[str, float], windup_limit: float = np.inf):
         self.delta = validate_delta(delta)
@@ -149,74 +206,8 @@ class Law:
         """Joint torques (or leg forces) for one control step; updates the integrator."""
         J = np.ascontiguousarray(J, dtype=float)
         args = [np.ascontiguousarray(a, dtype=float) for a in (X_e, V_e, F_e, F_d, g)]
-        return self.compute_into(np.zeros(J.shape[0] if self._output_rows else J.shape[1]), J, *args, float(dt))
+        return self.compute_into(np.zeros(self.output_size(J)), J, *args, float(dt))
 
     def output_size(self, J: np.ndarray) -> int:
         """Length of the law's output for a matrix of ``J``'s shape."""
-        return J.shape[0] if self._output_rows else J.shape[1]
-
-
-class HybridControl(Law):
-    """Raibert-Craig hybrid control, paper Eq. 4 with ``S`` the position selector::
-
-        tau = g + J^T (I-S) F_d
-                + Kp [J^-1 S X_e + c1 J^T (I-S) F_e]
-                + Kd J^-1 S V_e
-                + Ki ∫ [J^-1 S X_e + c2 J^T (I-S) F_e] dt
-
-    Position control is this law with ``S = I``; force control is ``S = 0``. The position loop is a
-    joint-space PID on ``J^-1 S X_e`` (so ``Kp`` is a joint stiffness); the force loop's effective
-    gains are ``Kp c1`` and ``Ki c2``. Needs ``J^-1``: one linear solve per call.
-    """
-
-    gain_names = ("kp", "ki", "kd", "c1", "c2")
-    name = "hybrid"
-    kernel = kernels.hybrid_law
-
-
-class TargetTrackingSerial(Law):
-    """Target tracking for a serial arm, paper Eq. 5 (as docs/design.md, Control laws, reads it)::
-
-        tau = g + J^T [(I-S) F_d + S (c1 X_e + c2 V_e)]
-                + J^T (I-S) [Kp F_e + Ki ∫F_e dt + Kd dF_e/dt]
-
-    Position errors become virtual forces (``c1`` a virtual spring, ``c2`` a damper), so only ``J^T``
-    is needed. ``dF_e/dt`` is the backward difference of ``F_e`` between calls (zero on the first).
-
-    ``axis_weights`` (default ones) scales the virtual spring and damper per task axis. The paper's
-    scalar ``c1`` is a force per metre; on an orientation axis it would be a moment per radian of
-    the same number, far too stiff for a light wrist. The weight plays the role of the paper's
-    ``C_A`` "scaling factor for angular quantities" (appendix): e.g. ``(1, 1, 0.1)`` for ``[x, y, theta]``.
-    """
-
-    gain_names = ("kp", "ki", "kd", "c1", "c2")
-    name = "target_tracking"
-    kernel = kernels.tt_serial_law
-
-    def __init__(self, delta: ArrayLike, gains: Mapping[str, float], windup_limit: float = np.inf,
-                 axis_weights: ArrayLike | None = None):
-        super().__init__(delta, gains, windup_limit)
-        w = np.ones(self.n_task) if axis_weights is None else np.asarray(axis_weights, dtype=float)
-        if w.shape != (self.n_task,) or not np.isfinite(w).all() or (w < 0).any():
-            raise ValueError(f"axis_weights={axis_weights!r} must be {self.n_task} finite values >= 0")
-        self.axis_weights = w
-
-    def state_size(self, J: np.ndarray) -> int:
-        return J.shape[0]  # the integral of the task-space force error
-
-
-class TargetTrackingParallel(Law):
-    """Target tracking for a parallel robot, paper Eq. 6 and appendix::
-
-        tau = g + Kp J^-1 [S X_e + c_f (I-S) F_e] + Kd J^-1 S V_e
-                + Ki ∫ J^-1 [S X_e + c_f (I-S) F_e] dt
-
-    Force errors become virtual displacements (``c_f`` in m/N), so only the inverse Jacobian
-    ``J_inv`` is needed. ``tau`` are actuator (leg) forces. With our force sign (the wrench the tool
-    exerts), ``c_f > 0``; the paper's ``c_F = -0.05`` is the same law written with the reaction.
-    """
-
-    gain_names = ("kp", "ki", "kd", "c_f")
-    name = "target_tracking_parallel"
-    kernel = kernels.tt_parallel_law
-    _output_rows = True
+        return J.shape[0] if self.takes == "J_inv" else J.shape[1]
