@@ -1,5 +1,5 @@
 """Compiled once per machine: a fresh process loads the step from numba's disk cache (tt_envs.jit,
-envs/compiled.py), compiles nothing, and gets bit-equal results; a stale or damaged cache is rebuilt.
+engine/build.py), compiles nothing, and gets bit-equal results; a stale or damaged cache is rebuilt.
 
 The processes run a copy of the package with its cache in the copy's own folders (a writable install's
 default), compiled cold once for the module (the planar step, by two processes started together);
@@ -206,7 +206,7 @@ def test_python_reference_loop_compiles_no_step(env_id):
     """inner_loop="python" runs the step's source as plain Python: no step module is compiled for it."""
     import gymnasium as gym
 
-    from tt_envs.envs import compiled
+    from tt_envs.engine import build as compiled
 
     env = gym.make(env_id, inner_loop="python", episode_length=0.1).unwrapped
     env.reset(seed=0)

@@ -1,4 +1,4 @@
-"""The compiled inner loop (envs/compiled.py) is the Python reference loop, statement for statement."""
+"""The compiled inner loop (engine/build.py) is the Python reference loop, statement for statement."""
 
 import gymnasium as gym
 import numpy as np

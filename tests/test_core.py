@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import tt_envs
+from tt_envs.engine.records import Batch
 from tt_envs.envs.options import SharedOptions
-from tt_envs.envs.records import Batch
 from tt_envs.registry import ROBOTS, robot
 
 

@@ -13,7 +13,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import tt_envs  # noqa: F401
-from tt_envs.envs.episode import episode_flags, episode_flags_py
+from tt_envs.engine.episode import episode_flags, episode_flags_py
 from tt_envs.jit import njit
 from tt_envs.vector import TargetTrackVectorEnv
 

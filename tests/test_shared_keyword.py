@@ -1,5 +1,5 @@
 """A new shared keyword that the step reads takes three places (docs/design.md, *Where a change goes*):
-its declaration with check and docs (``envs/options.py``), its ``StepConfig`` field (``envs/records.py``)
+its declaration with check and docs (``envs/options.py``), its ``StepConfig`` field (``engine/records.py``)
 and its use in the step. This module makes exactly those three edits in a copy of the package, a toy
 ``step_charge`` (a cost charged every agent step), and runs the copy in a fresh process: the keyword is
 accepted, checked, documented, pickled, and both loops charge it."""
@@ -20,8 +20,8 @@ EDITS = [
     ("envs/options.py", '    inner_loop: str = _opt(',
      '    step_charge: float = _opt(0.0, "cost charged every agent step", check=Number(zero=True))\n'
      '    inner_loop: str = _opt('),
-    ("envs/records.py", "    max_pose_error: float\n", "    max_pose_error: float\n    step_charge: float\n"),
-    ("envs/compiled.py", "    out.reward[0] = r_pos + r_force - penalty - remaining\n",
+    ("engine/records.py", "    max_pose_error: float\n", "    max_pose_error: float\n    step_charge: float\n"),
+    ("engine/parts.py", "    out.reward[0] = r_pos + r_force - penalty - remaining\n",
      "    out.reward[0] = r_pos + r_force - penalty - remaining - cfg.step_charge\n"),
 ]
 

@@ -17,7 +17,7 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import tt_envs
-from tt_envs.envs import sync
+from tt_envs.engine import sync
 from tt_envs.envs.options import ACTION_MODES
 from tt_envs.registry import ROBOTS
 from tt_envs.vector import SPIN_US, StepTeam, TargetTrackVectorEnv, max_threads
@@ -158,7 +158,7 @@ def test_threaded_vector_env_works_in_a_forked_child():
 
 @numba.njit(nogil=True)
 def _who_team(who, plan, ctl, helper, seen, spin_ns, fns):
-    """A team function of the sync protocol (as envs/step.py's batch_step): item ``b`` records which
+    """A team function of the sync protocol (as engine/template.py's batch_step): item ``b`` records which
     thread took it (-1: the caller) after ``plan[2]`` iterations of work, so that every thread gets some;
     a helper that takes item ``plan[0]`` raises, and so does the caller that takes item ``plan[1]``."""
     n = who.shape[0]

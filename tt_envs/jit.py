@@ -10,7 +10,7 @@ that cannot be read is dropped and rebuilt, with a warning.
 Where the files go (:func:`cache_root`): numba's ``NUMBA_CACHE_DIR`` when set; otherwise next to the
 sources (``__pycache__``, numba's default) when the package folder is writable; otherwise a user cache
 folder (``$XDG_CACHE_HOME/tt-envs``, ``~/.cache/tt-envs``), as for a wheel in a read-only
-site-packages. The compiled steps (``envs/compiled.py``) are generated modules written there too.
+site-packages. The compiled steps (``engine/build.py``) are generated modules written there too.
 
 Processes that start together on a cold cache (pool workers, ``SubprocVecEnv``'s, pytest-xdist's) compile
 each function once between them, not once each: a process that misses the cache takes the function's

@@ -1,6 +1,7 @@
 """The robots of the package, listed once: the env ids registered with Gymnasium, the robot names the
 held-out sets, gains files and configs use, and the env classes. The package and the tests iterate
-over :data:`ROBOTS`; a new robot is one entry here (plus its env module and assets)."""
+over :data:`ROBOTS`: the Gymnasium registration (``tt_envs/__init__.py``) and each robot's batched
+vector class (``tt_envs.vector``, made from this list) are derived from it."""
 
 from __future__ import annotations
 
@@ -10,14 +11,22 @@ from importlib import import_module
 
 @dataclass(frozen=True)
 class Robot:
-    """One robot: ``name`` (``configs/heldout/NAME.yaml``, ``heldout-NAME``), its Gymnasium id, the
-    ``module:Class`` entry point of its env and that of its batched vector env (``tt_envs.vector``,
-    what ``gym.make_vec`` builds)."""
+    """One robot: ``name`` (``configs/heldout/NAME.yaml``, ``heldout-NAME``), its Gymnasium id and the
+    ``module:Class`` entry point of its env."""
 
     name: str
     env_id: str
     entry_point: str
-    vector_entry_point: str
+
+    @property
+    def vector_class_name(self) -> str:
+        """The name of its batched vector env class in ``tt_envs.vector`` (``PumaVectorEnv``)."""
+        return f"{self.name.capitalize()}VectorEnv"
+
+    @property
+    def vector_entry_point(self) -> str:
+        """``module:Class`` of its batched vector env (what ``gym.make_vec`` builds)."""
+        return f"tt_envs.vector:{self.vector_class_name}"
 
     def env_class(self) -> type:
         module, cls = self.entry_point.split(":")
@@ -25,10 +34,9 @@ class Robot:
 
 
 ROBOTS: tuple[Robot, ...] = (
-    Robot("planar", "TargetTrack-Planar-v0", "tt_envs.envs.planar:PlanarWallEnv", "tt_envs.vector:PlanarVectorEnv"),
-    Robot("puma", "TargetTrack-PUMA-v0", "tt_envs.envs.puma:PumaWallEnv", "tt_envs.vector:PumaVectorEnv"),
-    Robot("stewart", "TargetTrack-Stewart-v0", "tt_envs.envs.stewart:StewartPlaneEnv",
-          "tt_envs.vector:StewartVectorEnv"),
+    Robot("planar", "TargetTrack-Planar-v0", "tt_envs.envs.planar:PlanarWallEnv"),
+    Robot("puma", "TargetTrack-PUMA-v0", "tt_envs.envs.puma:PumaWallEnv"),
+    Robot("stewart", "TargetTrack-Stewart-v0", "tt_envs.envs.stewart:StewartPlaneEnv"),
 )
 
 #: Gymnasium id -> entry point.

@@ -3,12 +3,12 @@
 ``gym.make_vec("TargetTrack-PUMA-v0", num_envs=8, vectorization_mode="vector_entry_point")`` (the
 default mode for these ids) builds a :class:`TargetTrackVectorEnv`. Its N envs are ordinary
 :class:`~tt_envs.envs.base.TargetTrackEnv` objects (own ``mjModel``/``mjData``, law, records) whose
-per-env buffers are rows of one :class:`~tt_envs.envs.records.Batch` (env ``b`` holds row ``b``), so
+per-env buffers are rows of one :class:`~tt_envs.engine.records.Batch` (env ``b`` holds row ``b``), so
 the batched observations, rewards and flags are those arrays themselves. ``step`` runs one compiled loop
 over the N envs' :class:`StepRecord` structs that calls the same compiled ``agent_step`` a single env
 calls, on ``num_threads`` threads with the GIL released: the calling thread and ``num_threads - 1``
 helper threads (:class:`StepTeam`) each run the loop, claiming envs one by one from a shared atomic
-counter until none is left (the protocol: ``envs/sync.py``). A helper that has finished polls for the
+counter until none is left (the protocol: ``engine/sync.py``). A helper that has finished polls for the
 next step for ``spin_us`` before it blocks. Rewards, flags and the batched ``info`` come from one more
 compiled pass over the batch's step-output rows (:func:`_gather_step`).
 MuJoCo is thread-safe across separate ``mjData`` (each env has its own model and data too). Each env
@@ -63,16 +63,18 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba.typed import List as TypedList
 
-from tt_envs.envs import sync
+from tt_envs.engine import sync
+from tt_envs.engine.episode import episode_flags
+from tt_envs.engine.records import OUT_FLAGS, OUT_FLOATS, Batch, batch_slot, out_float_slices, out_float_width
 from tt_envs.envs.base import OUT_INFO, TargetTrackEnv
-from tt_envs.envs.episode import episode_flags
-from tt_envs.envs.records import OUT_FLAGS, OUT_FLOATS, Batch, batch_slot, out_float_slices, out_float_width
 from tt_envs.jit import njit
+from tt_envs.registry import ROBOTS, Robot
 from tt_envs.registry import robot as find_robot
 from tt_envs.validation import is_integer
 
-__all__ = ["SPIN_US", "EnvSteps", "PlanarVectorEnv", "PumaVectorEnv", "StepTeam", "StewartVectorEnv",
-           "TargetTrackVectorEnv", "max_threads"]
+# With the per-robot classes made at the end of the module from the registry (PlanarVectorEnv, ...).
+__all__ = ["SPIN_US", "EnvSteps", "StepTeam", "TargetTrackVectorEnv", "max_threads",
+           *(r.vector_class_name for r in ROBOTS)]
 
 #: Default ``spin_us``: a helper polls this long for the next step before it blocks. It covers the
 #: caller's work between two steps in a training loop (a policy's forward pass on a batch: a few hundred
@@ -116,7 +118,7 @@ def _stop(ctl: np.ndarray, gos: list[threading.Lock], pid: int) -> None:
 
 class StepTeam:
     """Runs a compiled team function ``fn(*args, ctl, helper, seen, spin_ns, fns)`` (the protocol of
-    ``envs/sync.py``; ``batch_step`` of ``envs/step.py``) on the calling thread and ``helpers`` daemon
+    ``engine/sync.py``; ``batch_step`` of ``engine/template.py``) on the calling thread and ``helpers`` daemon
     threads at once, and returns when the work it shares out is done.
 
     A helper that finishes polls for the next call for ``spin_us`` microseconds (yielding its core to
@@ -227,7 +229,7 @@ class EnvSteps(NamedTuple):
     obs: np.ndarray
     #: ``(num_envs,)`` float64.
     rewards: np.ndarray
-    #: ``(num_envs,)`` bool each: the episode flags (``envs/episode.py``).
+    #: ``(num_envs,)`` bool each: the episode flags (``engine/episode.py``).
     terminated: np.ndarray
     truncated: np.ndarray
     #: Each env's ``info``, as its own ``step`` builds it.
@@ -256,7 +258,7 @@ class TargetTrackVectorEnv(VectorEnv):
         **env_kwargs: the robot env's keywords, the same for every env.
     """
 
-    #: Robot name (``tt_envs.registry``); set by the per-robot subclasses the registry names.
+    #: Robot name (``tt_envs.registry``); set by the per-robot subclasses made from the registry (below).
     robot: str = ""
 
     def __init__(self, num_envs: int = 1, *, num_threads: int | None = None,
@@ -569,19 +571,13 @@ class TargetTrackVectorEnv(VectorEnv):
                 f"num_threads={self.num_threads})")
 
 
-class PlanarVectorEnv(TargetTrackVectorEnv):
-    """Batched ``TargetTrack-Planar-v0``."""
-
-    robot = "planar"
-
-
-class PumaVectorEnv(TargetTrackVectorEnv):
-    """Batched ``TargetTrack-PUMA-v0``."""
-
-    robot = "puma"
+def _vector_class(robot: Robot) -> type[TargetTrackVectorEnv]:
+    """The batched vector env class of one registry entry (a module-level name, so it pickles)."""
+    return type(robot.vector_class_name, (TargetTrackVectorEnv,),
+                {"robot": robot.name, "__doc__": f"Batched ``{robot.env_id}``.", "__module__": __name__,
+                 "__qualname__": robot.vector_class_name})
 
 
-class StewartVectorEnv(TargetTrackVectorEnv):
-    """Batched ``TargetTrack-Stewart-v0``."""
-
-    robot = "stewart"
+# One class per robot of the registry: PlanarVectorEnv, PumaVectorEnv, StewartVectorEnv, ...
+for _robot in ROBOTS:
+    globals()[_robot.vector_class_name] = _vector_class(_robot)

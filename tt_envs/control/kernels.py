@@ -4,7 +4,7 @@ the singularity-safe solve. Symbols as in :mod:`tt_envs.control.law`.
 **One interface.** Each law's kernel (in its own file of :mod:`tt_envs.control.laws`) has the same
 signature, ``law(state, J, X_e, V_e, F_e, F_d, g, dt, delta, out)``, where ``state`` is the law's
 :class:`LawState` record (gains in the law's ``gain_names`` order, integrator, scratch). The law class
-names its entry point (``Law.kernel``), the compiled step is built around it (``envs/compiled.py``),
+names its entry point (``Law.kernel``), the compiled step is built around it (``engine/build.py``),
 ``compute_into`` calls it, and the benchmark times it. Loops are explicit because the vectors are short
 (3-6): a BLAS call per product would cost more than the arithmetic. Scratch memory comes from a
 ``workspace`` made once per law: a control step allocates nothing.

@@ -10,7 +10,7 @@ hooks that the inner loop calls every physics step:
 * :meth:`_pose_error` writes ``X^d - X^a`` (angles wrapped, rotations as rotation vectors);
 * :meth:`_task_wrench` maps the world contact force at the tool point to the task wrench ``F``.
 
-The inner loop (``envs/step.py``) allocates nothing: every quantity lives in a buffer made once.
+The inner loop (``engine/template.py``) allocates nothing: every quantity lives in a buffer made once.
 
 This module holds the episode API (keywords, ``reset``, ``step``, ``info``, metrics); the class
 takes the rest from one mixin per concern: ``scenario_setup`` (the scenario: nominal, drawn,
@@ -46,11 +46,11 @@ from tt_envs.control.table import (
     controller_docs,
     controller_table,
 )
+from tt_envs.engine.episode import episode_flags_py
+from tt_envs.engine.records import Batch
 from tt_envs.envs import adapt
 from tt_envs.envs.buffers import PythonStepRecord, StepBuffers
-from tt_envs.envs.episode import episode_flags_py
 from tt_envs.envs.options import ACTION_MODES, SharedOptions, argument_rows, positive
-from tt_envs.envs.records import Batch
 from tt_envs.envs.rendering import Rendering
 from tt_envs.envs.scenario_setup import ScenarioSetup
 from tt_envs.envs.sensing import Sensing
@@ -64,7 +64,7 @@ from tt_envs.validation import is_real
 __all__ = ["ACTION_MODES", "OUT_INFO", "PythonStepRecord", "TargetTrackEnv", "check_choice", "check_positive"]
 
 
-#: The ``info`` entries read from the step-output record (:class:`~tt_envs.envs.records.StepOutput`):
+#: The ``info`` entries read from the step-output record (:class:`~tt_envs.engine.records.StepOutput`):
 #: (info key, record field, whether it is a task vector). ``TargetTrackEnv._info`` and the vector env's
 #: batched info are both built from it, with ``time``, ``selection`` and ``gains``.
 OUT_INFO: tuple[tuple[str, str, bool], ...] = (
@@ -735,7 +735,7 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         return info
 
     def episode_flags(self) -> tuple[bool, bool]:
-        """``(terminated, truncated)`` of the episode now (:func:`tt_envs.envs.episode.episode_flags`)."""
+        """``(terminated, truncated)`` of the episode now (:func:`tt_envs.engine.episode.episode_flags`)."""
         o = self._out
         return episode_flags_py(o.diverged.item(), o.force_exceeded.item(), o.k.item(), self.n_physics)
 

@@ -1,7 +1,7 @@
 """The step's state on the env's side, mixed into :class:`~tt_envs.envs.base.TargetTrackEnv`: the
-buffers every quantity of the step lives in (rows of a :class:`~tt_envs.envs.records.Batch`), the
-records that bundle them (:class:`~tt_envs.envs.records.StepRecord`, or :class:`PythonStepRecord` for
-the reference loop) and the step made over those records (``envs/compiled.py``)."""
+buffers every quantity of the step lives in (rows of a :class:`~tt_envs.engine.records.Batch`), the
+records that bundle them (:class:`~tt_envs.engine.records.StepRecord`, or :class:`PythonStepRecord` for
+the reference loop) and the step made over those records (``engine/build.py``)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import numpy as np
 from gymnasium import spaces
 
 from tt_envs import families
-from tt_envs.envs import adapt, mjc
-from tt_envs.envs.records import (
+from tt_envs.engine import mjc
+from tt_envs.engine.records import (
     OUT_FLAGS,
     ActionState,
     AdaptState,
@@ -31,6 +31,7 @@ from tt_envs.envs.records import (
     step_record,
     take_batch_slot,
 )
+from tt_envs.envs import adapt
 
 #: ``StepConfig``'s fields and their types (float, int), and the env attributes of another name.
 _STEP_CONFIG_TYPES: dict[str, type] = dict(get_type_hints(StepConfig))
@@ -147,7 +148,7 @@ class StepBuffers:
         self._adapt_hist = z("adapt.hist", (self.obs_history, adapt.SIZE))
         self._adapt_coef = adapt.coefficients(self.dt_physics, float(self.contact.params[0]))
 
-        # The step (envs/step.py): the robot's njit hooks (sense, pose_error, task_wrench; a robot whose
+        # The step (engine/template.py): the robot's njit hooks (sense, pose_error, task_wrench; a robot whose
         # hooks need buffers made after this sets self._hooks itself) over its record (_robot_record),
         # compiled or, with inner_loop="python", the same source run as plain Python.
         law_state = self.law.prepare(self.law.state_size(self._J), max(self._J.shape))
@@ -160,14 +161,15 @@ class StepBuffers:
         self._rec: StepRecord | PythonStepRecord | None = None
 
     def _robot_record(self) -> tuple:
-        """The robot's own record for its compiled hooks (``envs/compiled.py``); robots with hooks
+        """The robot's own record for its compiled hooks (``engine/build.py``); robots with hooks
         override this."""
         raise NotImplementedError
 
     def _build_step(self) -> None:
         """Bundle the owners' records into one StepRecord and compile (or fetch) the step; with
         ``inner_loop="python"``, the same records in a plain named tuple and the step as plain Python."""
-        from tt_envs.envs.compiled import ACTION_MODE_IDS, make_step
+        from tt_envs.engine.build import make_step
+        from tt_envs.engine.parts import ACTION_MODE_IDS
 
         sense, pose_error, task_wrench = self._hooks
         law = self.law

@@ -10,7 +10,7 @@ holds it so).
 A new shared keyword is one field here (with its ``doc`` and its check: a :class:`Number` declaration,
 or a line of :meth:`SharedOptions._check` for a rule a declaration cannot say) and its use. The env keeps
 the resolved options (``env.options``); a keyword the compiled step reads also gets its field in
-``StepConfig`` (``envs/records.py``), which is filled by name from the env or its options
+``StepConfig`` (``engine/records.py``), which is filled by name from the env or its options
 (``StepBuffers._build_step``), and its use in the step (docs/design.md, *Where a change goes*).
 """
 
@@ -114,7 +114,7 @@ class SharedOptions:
                                "``adaptation_obs``)")
     gain_rate_limit: float | None = _opt(None, "decades per second a gain may move (gains mode); ``None``: the "
                                                "action sets the gains at once", check=Number(optional=True))
-    inner_loop: str = _opt("compiled", '``"compiled"`` (numba, envs/compiled.py) or ``"python"`` (the '
+    inner_loop: str = _opt("compiled", '``"compiled"`` (numba, engine/build.py) or ``"python"`` (the '
                                        'reference loop)')
 
     @classmethod

@@ -290,7 +290,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
         return list(self._obs_layout)
 
 
-# The step's hooks (envs/step.py), run compiled, or as plain Python by the reference loop and the base's
+# The step's hooks (engine/template.py), run compiled, or as plain Python by the reference loop and the base's
 # Python-side calls.
 @njit(cache=True)
 def planar_sense(p, qpos, qvel, x, v, J, g, tool_pos, tool_vel) -> None:

@@ -12,8 +12,8 @@ import numpy as np
 from gymnasium.utils import EzPickle
 
 from tt_envs.control.table import ForceScaledWindup, LawGains
+from tt_envs.engine.mjc import mj_jac_site
 from tt_envs.envs.base import TargetTrackEnv, check_positive
-from tt_envs.envs.mjc import mj_jac_site
 from tt_envs.jit import njit
 from tt_envs.linalg import matvec_into
 from tt_envs.robots.puma import (
@@ -319,7 +319,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         return list(self._obs_layout)
 
 
-# The step's hooks (envs/step.py), run compiled, or as plain Python by the reference loop and the base's
+# The step's hooks (engine/template.py), run compiled, or as plain Python by the reference loop and the base's
 # Python-side calls.
 @njit(inline="always")  # inlined into the step, which passes MuJoCo's addresses in ``mj.fn``
 def _sense_kernel(r, mj, st, k) -> None:

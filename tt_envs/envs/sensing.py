@@ -1,7 +1,7 @@
 """The physics step's sensing run from Python, mixed into :class:`~tt_envs.envs.base.TargetTrackEnv`:
 the robot's compiled hooks run as plain Python and the task state and contact force at the current
 state, for what happens outside the step (reset, scripted torque policies, tests). The step itself
-(``envs/step.py``) does the same in the same buffers."""
+(``engine/template.py``) does the same in the same buffers."""
 
 from __future__ import annotations
 

@@ -166,7 +166,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     ``gravity=True`` simulates -9.81 m/s^2 along z and every controller adds the same leg-space
     gravity compensation ``g`` (:meth:`StewartPlatform.gravity_into`, a solve with ``J^-T``).
 
-    ``inner_loop="compiled"`` (default) runs the 1 kHz loop in numba (``envs/compiled.py``, with the
+    ``inner_loop="compiled"`` (default) runs the 1 kHz loop in numba (``engine/build.py``, with the
     hooks ``_sense_kernel``, ``_pose_error_kernel``, ``_task_wrench_kernel`` at the bottom of this
     module); ``"python"`` is the reference loop it equals (tests/test_compiled_loop.py). Both call the
     same kinematics kernels (``robots/stewart.py``).
@@ -500,7 +500,7 @@ def _leg_length_error(M, N, home, qpos, slide_qadr, free_qadr, q_meas, R, Jinv, 
     return err
 
 
-# The step's hooks (envs/step.py), run compiled, or as plain Python by the reference loop and the base's
+# The step's hooks (engine/template.py), run compiled, or as plain Python by the reference loop and the base's
 # Python-side calls.
 @njit(inline="always")
 def _sense_kernel(r, mj, st, k) -> None:

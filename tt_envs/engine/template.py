@@ -1,4 +1,4 @@
-"""The compiled agent step of one (robot, law) pair: the template ``envs/compiled.py`` generates from.
+"""The compiled agent step of one (robot, law) pair: the template ``engine/build.py`` generates from.
 
 ``make_step`` writes this file's text, with the block between the ``hooks`` markers replaced by imports
 of one robot's three hooks and one law's kernel, as a module in the cache folder (``tt_envs.jit``) and
@@ -10,10 +10,10 @@ hook names are placeholders.
 import math
 
 from tt_envs.control.impedance import IMPEDANCE_SERIAL, osc_parallel_into, osc_serial_into, spring_into
+from tt_envs.engine.mjc import mj_apply_ft, mj_solve_m, mj_step1, mj_step2
+from tt_envs.engine.parts import BADQACC, STOP_DIVERGED, STOP_FORCE, apply_action, finish_step, write_observation
+from tt_envs.engine.sync import ASLEEP, STOPPED, claim, enter, leave, publish, wait_for_work, wait_idle
 from tt_envs.envs.adapt import adapt_push, adapt_update
-from tt_envs.envs.compiled import BADQACC, STOP_DIVERGED, STOP_FORCE, _observe, apply_action, finish_step
-from tt_envs.envs.mjc import mj_apply_ft, mj_solve_m, mj_step1, mj_step2
-from tt_envs.envs.sync import ASLEEP, STOPPED, claim, enter, leave, publish, wait_for_work, wait_idle
 from tt_envs.jit import njit
 from tt_envs.tasks.kernels import (
     axis_trajectory,
@@ -197,14 +197,14 @@ def agent_step(rec, action) -> bool:
     if ad.on:
         adapt_push(ad.state, ad.hist)
     finish_step(cfg, out, log, task, k0, stop)
-    _observe(mj, st, task, act, out, log, cfg, ad)
+    write_observation(mj, st, task, act, out, log, cfg, ad)
     return True
 
 
 @njit(cache=True, nogil=True)
 def batch_step(recs, actions, active, ok, ctl, helper, seen, spin_ns, fns) -> int:
     """``agent_step`` on every env ``b`` with ``active[b]``, shared out among the threads of a vector env's
-    team through the control array ``ctl`` (the protocol: ``envs/sync.py``).
+    team through the control array ``ctl`` (the protocol: ``engine/sync.py``).
 
     The caller (``helper = -1``) opens the call, steps envs until none is left, waits for the helpers'
     last ones and returns 0. Helper ``helper >= 0``, whose last call was ``seen``, waits for a call,

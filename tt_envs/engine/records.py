@@ -28,7 +28,7 @@ import numpy as np
 from numba import types
 from numba.experimental import structref
 
-from tt_envs.envs.mjc import MjFunctions
+from tt_envs.engine.mjc import MjFunctions
 from tt_envs.jit import njit
 from tt_envs.validation import is_integer
 
@@ -37,7 +37,7 @@ Array = np.ndarray
 
 class MjState(NamedTuple):
     """MuJoCo's side (the base env): ``mjModel``/``mjData`` pointers, the C functions' addresses
-    (``envs/mjc.py``) and views onto ``mjData``'s arrays."""
+    (``engine/mjc.py``) and views onto ``mjData``'s arrays."""
 
     m: int
     d: int

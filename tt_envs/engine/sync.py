@@ -1,6 +1,6 @@
 """How the threads of a vector env's batched step share out its envs, without the GIL.
 
-A vector env (``tt_envs.vector``) steps its envs in one compiled call, ``batch_step`` (``envs/step.py``),
+A vector env (``tt_envs.vector``) steps its envs in one compiled call, ``batch_step`` (``engine/template.py``),
 that the calling thread and ``helpers`` helper threads run at once. They share one ``int64`` control
 array ``ctl`` (:func:`control_array`; each slot on its own 64-byte cache line):
 
@@ -42,7 +42,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic, overload
 
-from tt_envs.envs.mjc import call_void
+from tt_envs.engine.mjc import call_void
 from tt_envs.jit import njit
 
 __all__ = ["ASLEEP", "BUSY", "COUNTER", "GEN", "SLEEP", "STOP", "STOPPED", "abort", "claim", "control_array",

@@ -1,12 +1,13 @@
-"""The compiled agent step: action, N physics steps (controller + penalty contact + ``mj_step1/2``),
-reward terms, divergence and force-limit checks and the observation, in one numba call.
+"""The one way from the template to a step: ``make_step`` builds the agent step of one (robot hooks, law
+kernel) pair, which runs the action, N physics steps (controller + penalty contact + ``mj_step1/2``),
+reward terms, divergence and force-limit checks and the observation in one numba call.
 
 The physics steps call MuJoCo's C API (``mj_step1``, ``mj_step2``, ``mj_applyFT``) by address
-(``envs/mjc.py``) on the same ``mjModel``/``mjData`` the Python bindings hold (their ``_address``).
-The step's source is ``envs/step.py``; the Python reference loop runs the same source as plain
+(``engine/mjc.py``) on the same ``mjModel``/``mjData`` the Python bindings hold (their ``_address``).
+The step's source is ``engine/template.py``; the Python reference loop runs the same source as plain
 Python (``make_step(..., python=True)``), and the tests run both and compare.
 
-Everything the step touches arrives in one :class:`~tt_envs.envs.records.StepRecord` of named
+Everything the step touches arrives in one :class:`~tt_envs.engine.records.StepRecord` of named
 records (see ``records.py`` for who owns which). A robot supplies three njit hooks that read its own
 record ``robot`` by field name::
 
@@ -15,7 +16,7 @@ record ``robot`` by field name::
     task_wrench(robot, f_world, out)   # world force at the tool point -> task wrench
 
 and the law its kernel (``Law.kernel``, one signature for all laws). ``make_step`` makes one step
-per (robot hooks, law kernel) from the template ``envs/step.py``, as a generated module in the cache
+per (robot hooks, law kernel) from the template ``engine/template.py``, as a generated module in the cache
 folder (``tt_envs.jit.cache_root``), so that numba caches its machine code on disk: the first process
 on a machine compiles it (seconds), later ones load it (milliseconds). Hooks that cannot be imported
 by name (a closure, ``__main__``) still work, compiled in memory once per process.
@@ -26,7 +27,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import importlib.util
-import math
 import os
 import re
 import shutil
@@ -38,15 +38,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, NamedTuple
 
-import mujoco
-
-from tt_envs.control.impedance import damping_into
-from tt_envs.envs.episode import episode_flags
-from tt_envs.jit import as_python, cache_root, file_digest, njit, package_root, source_digest
-from tt_envs.tasks.kernels import phase_angle
-
-#: ``act.mode`` of each ``action_mode`` keyword value.
-ACTION_MODE_IDS = {"gains": 0, "residual": 1, "torque": 2, "impedance": 3, "impedance_variable": 4}
+from tt_envs.engine.parts import observe, write_observation
+from tt_envs.jit import as_python, cache_root, file_digest, package_root, source_digest
 
 
 class CompiledStep(NamedTuple):
@@ -57,173 +50,13 @@ class CompiledStep(NamedTuple):
     #: ``observe(rec)``: write the observation of the current state into ``rec.out.obs``.
     observe: Callable
     #: ``batch_step(recs, actions, active, ok, ctl, helper, seen, spin_ns, fns)``: ``agent_step`` over a
-    #: vector env's envs (``tt_envs.vector``), by the caller and its helper threads at once (``envs/sync.py``).
+    #: vector env's envs (``tt_envs.vector``), by the caller and its helper threads at once (``engine/sync.py``).
     batch_step: Callable
 
 
 
-# The step's parts take the records they need (inlined into the step, so passing them costs nothing);
-# only the entry points read them from the StepRecord, once per call: every read of a struct field
-# takes (and later drops) a reference to each array in it.
-@njit(inline="always")
-def _observe(mj, st, task, act, out, log, cfg, ad) -> None:
-    obs = out.obs
-    n = task.delta.size
-    k = max(out.k[0] - 1, 0)
-    t = out.t[0]
-    i = 0
-    for j in range(n):
-        obs[i + j] = st.X_e[j]
-        obs[i + n + j] = st.V_e[j]
-        obs[i + 2 * n + j] = st.F_e_meas[j]
-        obs[i + 3 * n + j] = log.x[k, j]
-        obs[i + 4 * n + j] = log.x_des[k, j]
-        obs[i + 5 * n + j] = st.F_meas[j]
-        obs[i + 6 * n + j] = task.F_d[j] * task.force_mask[j] + task.delta[j] * st.F_meas[j]
-    i += 7 * n
-    for j in range(mj.qpos.size):
-        obs[i] = mj.qpos[j]
-        i += 1
-    for j in range(mj.qvel.size):
-        obs[i] = mj.qvel[j]
-        i += 1
-    ph = phase_angle(task.traj_kind, task.traj_params, t)
-    obs[i] = math.sin(ph)
-    obs[i + 1] = math.cos(ph)
-    obs[i + 2] = t / cfg.episode_length
-    for j in range(3):
-        obs[i + 3 + j] = task.command[j]
-    i += 6
-    if act.mode >= 3:  # impedance: the spring's extension X^t - X^a, then the stiffness part of the action
-        e = act.target_err
-        for j in range(e.size):
-            obs[i + j] = e[j]
-        for j in range(e.size, act.a.size):
-            obs[i + j] = act.a[j]
-        i += act.a.size
-    else:
-        src = act.log10 if act.mode == 0 else act.a
-        for j in range(src.size):
-            obs[i + j] = src[j]
-        i += src.size
-    if ad.on:
-        for j in range(ad.size):
-            obs[i + j] = ad.state[j]
-        i += ad.size
-        hist = ad.hist
-        for r in range(hist.shape[0]):
-            for j in range(hist.shape[1]):
-                obs[i] = hist[r, j]
-                i += 1
-    for j in range(obs.size):
-        v = obs[j]
-        if not math.isfinite(v):
-            obs[j] = 0.0 if math.isnan(v) else (1e6 if v > 0 else -1e6)
-
-
-@njit(cache=True)
-def observe(rec) -> None:
-    """The observation vector (layout: ``TargetTrackEnv._observation_layout``) into ``rec.out.obs``,
-    float32; non-finite entries (a diverged state) become 0 or +-1e6."""
-    _observe(rec.mj, rec.state, rec.task, rec.act, rec.out, rec.log, rec.cfg, rec.adapt)
-
-
-@njit(inline="always")
-def apply_action(act, law) -> None:
-    """What ``act.a`` (already checked and clipped) drives: gains ``K0 10^(a decades)`` (moving at most
-    ``rate_step`` decades per agent step when that is >= 0), a residual torque ``a scale`` on top of the
-    law, the motor torque ``a scale`` alone, or the impedance target (and stiffness)."""
-    a = act.a
-    if act.mode == 0:
-        for i in range(a.size):
-            if act.rate_step < 0.0:
-                act.log10[i] = a[i] * act.decades
-            else:
-                now = act.log10[i]
-                act.log10[i] = min(max(a[i] * act.decades, now - act.rate_step), now + act.rate_step)
-            j = act.gain_index[i]
-            law.gains[j] = act.nominal[j] * 10.0 ** act.log10[i]
-    elif act.mode >= 3:
-        # The target moves by at most ``scale`` (speed x agent_dt) per axis; the variable variant's second
-        # half sets the stiffness, log-scaled about kp0.
-        n = act.target.size
-        for i in range(n):
-            act.target[i] += a[i] * act.scale[i]
-        if act.mode == 4:
-            for i in range(n):
-                act.kp[i] = act.kp0[i] * 10.0 ** (a[n + i] * act.decades)
-            damping_into(act.kp, act.damping_ratio, act.kd)
-    else:
-        for i in range(a.size):
-            act.tau_offset[i] = a[i] * act.scale[i]
-
-
-#: ``physics``'s stop codes: the normal force exceeded ``force_limit``, or the simulation diverged.
-STOP_FORCE, STOP_DIVERGED = 1, 2
-#: MuJoCo's bad-qacc warning (its counter in ``mjData.warning``): the step read it as divergence.
-BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
-
-
-@njit(inline="always")
-def finish_step(cfg, out, log, task, k0: int, stop: int) -> None:
-    """Reward terms, peak normal force and contact fraction over the physics steps ``[k0, out.k)`` that
-    count, and the charge of a protective stop (``stop``: ``physics``'s code), into ``out``."""
-    n = task.delta.size
-    k1 = out.k[0]
-    fn_max = 0.0
-    n_contact = 0
-    e_pos = 0.0
-    e_force = 0.0
-    for k in range(k0, k1):
-        fn = log.normal_force[k]
-        if fn > fn_max:
-            fn_max = fn
-        if fn > 0.0:
-            n_contact += 1
-        sp = 0.0
-        sf = 0.0
-        for i in range(n):
-            xe = log.X_e[k, i] * task.delta[i]
-            fe = log.F_e[k, i] * task.force_mask[i]
-            sp += xe * xe
-            sf += fe * fe
-        e_pos += math.sqrt(sp)
-        e_force += math.sqrt(sf)
-    r_pos = -cfg.position_weight * cfg.dt * e_pos / cfg.position_scale
-    r_force = -cfg.force_weight * cfg.dt * e_force / cfg.force_scale
-    penalty = 0.0
-    remaining = 0.0
-    if stop != 0:
-        out.diverged[0] = stop == STOP_DIVERGED
-        out.force_exceeded[0] = stop == STOP_FORCE
-        penalty = cfg.divergence_penalty if stop == STOP_DIVERGED else cfg.safety_penalty
-        # The time the stop cut off, from the first physics step whose errors do not count.
-        remaining = cfg.termination_cost_rate * (cfg.n_physics - k1) * cfg.dt
-    out.reward[0] = r_pos + r_force - penalty - remaining
-    out.reward_position[0] = r_pos
-    out.reward_force[0] = r_force
-    out.penalty[0] = penalty
-    out.total_position[0] += r_pos
-    out.total_force[0] += r_force
-    out.total_penalty[0] += penalty
-    out.remaining_cost[0] = remaining
-    out.total_remaining[0] += remaining
-    out.max_normal_force[0] = fn_max
-    m = k1 - k0
-    out.contact_fraction[0] = n_contact / m if m > 0 else 0.0
-    out.in_contact[0] = m > 0 and n_contact == m
-    terminated, truncated = episode_flags(out.diverged[0], out.force_exceeded[0], k1, cfg.n_physics)
-    out.ended[0] = terminated or truncated
-    kl = max(k1 - 1, 0)
-    for i in range(n):
-        out.x[i] = log.x[kl, i]
-        out.x_des[i] = log.x_des[kl, i]
-        out.f[i] = log.f[kl, i]
-        out.f_des[i] = log.f_des[kl, i]
-
-
 _CACHE: dict[tuple[Callable, ...], CompiledStep] = {}
-_TEMPLATE = Path(__file__).with_name("step.py")
+_TEMPLATE = Path(__file__).with_name("template.py")
 _HOOKS = re.compile(r"^# <hooks>.*?^# </hooks>\n", re.S | re.M)
 _NAMES = ("sense", "pose_error", "task_wrench", "law_kernel")
 
@@ -337,7 +170,7 @@ def _python_module(hooks: tuple[Callable, ...]) -> ModuleType:
 
 def observe_python(rec: Any) -> None:
     """:func:`observe` as plain Python (the reference loop's)."""
-    _observe.py_func(rec.mj, rec.state, rec.task, rec.act, rec.out, rec.log, rec.cfg, rec.adapt)
+    write_observation.py_func(rec.mj, rec.state, rec.task, rec.act, rec.out, rec.log, rec.cfg, rec.adapt)
 
 
 _PYTHON: dict[tuple[Callable, ...], CompiledStep] = {}
