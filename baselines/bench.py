@@ -101,8 +101,8 @@ def _stewart_cost_laws(env: Any) -> dict[str, Any]:
     """TT (``J^-1`` of Eq. 18, then the law), HC (``J^-1``, the inversion ``J = (J^-1)^-1``, then
     HC with its own solve) and, with ``pose_source="fk"``, both again with the FK solve in front
     (warm-started from the pose one physics step earlier, plus the velocity solve)."""
-    from tt_envs.envs import stewart as st
-    from tt_envs.robots.stewart import ForwardKinematics, invert_kernel, rotation_exp, rotation_xyz
+    from tt_envs.robots.stewart import env as st
+    from tt_envs.robots.stewart.kinematics import ForwardKinematics, invert_kernel, rotation_exp, rotation_xyz
 
     plat, now = env.platform, env.control_inputs()
     p, R = now.x[0:3], rotation_xyz(now.x[3:6])
@@ -158,7 +158,8 @@ def cost_laws(env: Any) -> dict[str, Any]:
     zero-argument callable that computes one control step from the current buffers, including any
     matrix work outside the law (an inversion, a forward kinematics), timed from Python.
     """
-    from tt_envs.envs import planar, puma
+    from tt_envs.robots.planar import env as planar
+    from tt_envs.robots.puma import env as puma
 
     env = env.unwrapped
     if isinstance(env, planar.PlanarWallEnv):

@@ -5,7 +5,7 @@
 # nor the period: ours (env defaults) are z0 + 0.1 (1 + sin(pi t / 4 - pi / 2)) m, i.e. a 0.2 m
 # stroke with the planar experiment's pi t / 4, ending at rest at t = 12 s. Wall: penalty contact
 # 1e4 N/m, 30 N s/m (env defaults; the paper's "PISE" wall model is not given). Gains: the paper's,
-# the env's nominal gains (tt_envs.envs.puma.CONTROLLERS, which the nominal policy uses).
+# the env's nominal gains (tt_envs.robots.puma.env.GAINS, which the nominal policy uses).
 # paper: Table 5, keyed by our metric names (tt_envs.metrics.error_summary): position_sum_z = "sum of
 # X_e in z-direction", force_sum_x = "sum of F_e in x-direction". Their sample rate is unknown, so
 # compare ratios and orderings.

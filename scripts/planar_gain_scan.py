@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tt_envs.envs.planar import PlanarWallEnv
+from tt_envs.robots.planar.env import PlanarWallEnv
 
 
 def run(controller: str, gains: dict, **kwargs) -> dict:

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from tt_envs.robots.stewart import StewartPlatform
+from tt_envs.robots.stewart.kinematics import StewartPlatform
 
 
 def stewart_leg_lengths_eq13(plat: StewartPlatform, p: np.ndarray, R: np.ndarray) -> np.ndarray:

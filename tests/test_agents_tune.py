@@ -11,7 +11,7 @@ import yaml
 
 from agents.config import ConfigError
 from agents.tune import load_gains, main, training_seeds, trials_path
-from tt_envs.envs.puma import PumaWallEnv
+from tt_envs.robots.puma.env import PumaWallEnv
 
 REPO = Path(__file__).resolve().parents[1]
 PUMA = REPO / "configs" / "train" / "puma_gains.yaml"

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import tt_envs  # noqa: F401
-from tt_envs.envs import planar
+from tt_envs.robots.planar import env as planar
 
 CASES = [
     ("TargetTrack-Planar-v0", c, dict(surface="ramp", ramp_start=0.0, disturbance="force", friction=0.2))

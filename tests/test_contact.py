@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from tt_envs.envs.planar import WALL_X, PlanarWallEnv
+from tt_envs.robots.planar.env import WALL_X, PlanarWallEnv
 from tt_envs.tasks.surfaces import PenaltyContact, Plane, RampPlane
 
 

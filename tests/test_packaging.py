@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from tt_envs import resources
+from tt_envs.registry import ROBOTS
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "configs"
@@ -124,7 +125,8 @@ def test_sdist_and_wheel_carry_configs_assets_and_every_module(tmp_path):
         entry_points = next(zf.read(n).decode() for n in in_wheel if n.endswith(".dist-info/entry_points.txt"))
 
     configs = repo_configs()
-    assets = sorted(p.relative_to(REPO).as_posix() for p in (REPO / "tt_envs" / "assets").glob("*.xml"))
+    assets = sorted(p.relative_to(REPO).as_posix() for p in (REPO / "tt_envs" / "robots").glob("*/*.xml"))
+    assert len(assets) == len(ROBOTS), assets   # one model per robot folder
     modules = repo_modules()
     hint = "add the package or folder to [tool.setuptools] packages / package-data in pyproject.toml"
     missing = [f"configs/{n}" for n in [*configs, "__init__.py"] if f"configs/{n}" not in in_sdist]

@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import tt_envs  # noqa: F401
 from tests.test_protective_stop import assert_divergence_stop
-from tt_envs.envs.planar import PlanarWallEnv
+from tt_envs.robots.planar.env import PlanarWallEnv
 
 
 @pytest.mark.parametrize("controller", list(PlanarWallEnv.controllers))

@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from tt_envs.envs.planar import PlanarWallEnv
-from tt_envs.robots.planar import PlanarArm
+from tt_envs.robots.planar.env import PlanarWallEnv
+from tt_envs.robots.planar.kinematics import PlanarArm
 
 ARM = PlanarArm()
 RNG = np.random.default_rng(0)

@@ -12,8 +12,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 import tt_envs  # noqa: F401
 from baselines.bench import controller_cost
 from tests.test_protective_stop import assert_divergence_stop
-from tt_envs.envs.puma import Q_START, PumaWallEnv
-from tt_envs.robots.puma import PumaArm, matrix_to_rotvec, rotation
+from tt_envs.robots.puma.env import Q_START, PumaWallEnv
+from tt_envs.robots.puma.kinematics import PumaArm, matrix_to_rotvec, rotation
 
 
 @pytest.mark.parametrize("controller", list(PumaWallEnv.controllers))

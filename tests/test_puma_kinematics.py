@@ -1,4 +1,4 @@
-"""PUMA kinematics (tt_envs.robots.puma, MuJoCo-free) against MuJoCo and finite differences."""
+"""PUMA kinematics (tt_envs.robots.puma.kinematics, MuJoCo-free) against MuJoCo and finite differences."""
 
 import subprocess
 import sys
@@ -8,8 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from tt_envs.envs.puma import Q_START
-from tt_envs.robots.puma import (
+from tt_envs.robots.puma.env import Q_START
+from tt_envs.robots.puma.kinematics import (
     PumaArm,
     gravity_from_subtrees,
     matrix_to_rotvec,
@@ -23,7 +23,7 @@ CONFIGS = np.random.default_rng(20240611).uniform(-np.pi, np.pi, size=(20, 6))
 
 @pytest.fixture(scope="module")
 def sim():
-    with resources.as_file(resources.files("tt_envs") / "assets" / "puma.xml") as path:
+    with resources.as_file(resources.files("tt_envs.robots.puma") / "model.xml") as path:
         m = mujoco.MjModel.from_xml_path(str(path))
     return m, mujoco.MjData(m)
 
@@ -123,6 +123,7 @@ def test_rotation_vector_log_and_exp_round_trip(angle):
 
 
 def test_kinematics_module_does_not_need_mujoco():
-    code = "import sys, tt_envs.robots.puma as p; p.PumaArm().jacobian([0.1] * 6); print('mujoco' in sys.modules)"
+    code = ("import sys, tt_envs.robots.puma.kinematics as p; p.PumaArm().jacobian([0.1] * 6); "
+            "print('mujoco' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

@@ -1,4 +1,4 @@
-"""assets/puma.xml against Table 4 (re-typed here from the paper, inches -> metres) and the documented choices."""
+"""robots/puma/model.xml against Table 4 (re-typed here from the paper, inches -> metres) and the documented choices."""
 
 from importlib import resources
 
@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from tt_envs.envs.puma import ARMATURE, TORQUE_LIMITS
-from tt_envs.robots.puma import LINK3_IYY_CORRECTED, TABLE4_INERTIAS, PumaArm
+from tt_envs.robots.puma.env import ARMATURE, TORQUE_LIMITS
+from tt_envs.robots.puma.kinematics import LINK3_IYY_CORRECTED, TABLE4_INERTIAS, PumaArm
 
 IN = 0.0254
 # Table 4, link 1..6, as printed in the paper (lengths in inches).
@@ -21,7 +21,7 @@ INERTIA = [(0.230, 0.005, 0.230), (0.069, 1.453, 1.394), (1.405, 1.585, 0.034),
 
 @pytest.fixture(scope="module")
 def model():
-    with resources.as_file(resources.files("tt_envs") / "assets" / "puma.xml") as path:
+    with resources.as_file(resources.files("tt_envs.robots.puma") / "model.xml") as path:
         return mujoco.MjModel.from_xml_path(str(path))
 
 

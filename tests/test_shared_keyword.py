@@ -30,7 +30,7 @@ SCRIPT = textwrap.dedent('''
     import gymnasium as gym
     import numpy as np
     import tt_envs
-    from tt_envs.envs.planar import PlanarWallEnv
+    from tt_envs.robots.planar.env import PlanarWallEnv
 
     assert tt_envs.__file__.startswith({root!r}), tt_envs.__file__
     for loop in ("python", "compiled"):

@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import tt_envs  # noqa: F401
 from baselines.bench import controller_cost
-from tt_envs.envs.stewart import StewartPlaneEnv
+from tt_envs.robots.stewart.env import StewartPlaneEnv
 
 
 @pytest.mark.parametrize("controller", list(StewartPlaneEnv.controllers))

@@ -1,6 +1,6 @@
 """The Stewart platform's own kinematics and statics against finite differences and MuJoCo.
 
-Tolerances (documented in assets/stewart.xml and the README):
+Tolerances (documented in robots/stewart/model.xml and the README):
 * kinematics alone (MuJoCo-free): rounding, 1e-9 for finite differences;
 * MuJoCo configurations built from our kinematics: loop-closure error at rounding (1e-12 m);
 * MuJoCo's constraint Jacobian vs J^-1: 1e-10 m/s;
@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from tests.oracles import stewart_gravity_leg_forces, stewart_leg_lengths_eq13, stewart_sense
-from tt_envs.envs.stewart import LEG_MASSES, PLATFORM_MASS, StewartPlaneEnv
-from tt_envs.robots.stewart import (
+from tt_envs.robots.stewart.env import LEG_MASSES, PLATFORM_MASS, StewartPlaneEnv
+from tt_envs.robots.stewart.kinematics import (
     BASE_ANGLES,
     PLATFORM_ANGLES,
     ForwardKinematics,
@@ -256,7 +256,7 @@ def test_gravity_compensation_holds_platform_and_legs_at_rest(p, ang):
 
 @pytest.mark.parametrize("p, ang", POSES[:4])
 def test_compiled_kernels_equal_the_numpy_reference(p, ang):
-    from tt_envs.robots.stewart import invert_kernel, solve_kernel
+    from tt_envs.robots.stewart.kinematics import invert_kernel, solve_kernel
 
     R = rotation_xyz(ang)
     Jinv, q = np.zeros((6, 6)), np.zeros(6)
@@ -286,7 +286,7 @@ def test_gravity_kernel_equals_the_numpy_statics(p, ang):
 
 
 def test_euler_kernels_and_angle_wrap_agree_with_the_python_definitions():
-    from tt_envs.robots.stewart import wrap_angle
+    from tt_envs.robots.stewart.kinematics import wrap_angle
 
     for e in (0.0, 0.3, -3.0, 3.2, -3.2, 7.0, -12.5, 100.0):
         assert wrap_angle(e) == pytest.approx(math.remainder(e, 2 * math.pi), abs=1e-13)
@@ -304,7 +304,7 @@ def test_euler_kernels_and_angle_wrap_agree_with_the_python_definitions():
 def test_singular_fallbacks_are_the_least_squares_solutions():
     """HC's inversion, the FK velocity and the gravity solve fall back to the pseudo-inverse (a
     Jacobi SVD: numba has no LAPACK here) when J^-1 is singular: np.linalg.pinv / lstsq to 1e-9."""
-    from tt_envs.robots.stewart import jacobian_kernel, pinv_kernel, velocity_kernel
+    from tt_envs.robots.stewart.kinematics import jacobian_kernel, pinv_kernel, velocity_kernel
 
     rng = np.random.default_rng(5)
     A = rng.normal(size=(6, 4)) @ rng.normal(size=(4, 6))   # rank 4

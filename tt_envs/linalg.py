@@ -2,7 +2,7 @@
 
 Gaussian elimination with partial pivoting, O(n^3): the cost the paper attributes to hybrid control's
 ``J^-1``. One implementation serves the laws' solve (``control/kernels.py``) and the Stewart
-platform's FK step and HC inversion (``robots/stewart.py``).
+platform's FK step and HC inversion (``robots/stewart/kinematics.py``).
 """
 
 from __future__ import annotations

@@ -34,9 +34,9 @@ class Robot:
 
 
 ROBOTS: tuple[Robot, ...] = (
-    Robot("planar", "TargetTrack-Planar-v0", "tt_envs.envs.planar:PlanarWallEnv"),
-    Robot("puma", "TargetTrack-PUMA-v0", "tt_envs.envs.puma:PumaWallEnv"),
-    Robot("stewart", "TargetTrack-Stewart-v0", "tt_envs.envs.stewart:StewartPlaneEnv"),
+    Robot("planar", "TargetTrack-Planar-v0", "tt_envs.robots.planar.env:PlanarWallEnv"),
+    Robot("puma", "TargetTrack-PUMA-v0", "tt_envs.robots.puma.env:PumaWallEnv"),
+    Robot("stewart", "TargetTrack-Stewart-v0", "tt_envs.robots.stewart.env:StewartPlaneEnv"),
 )
 
 #: Gymnasium id -> entry point.

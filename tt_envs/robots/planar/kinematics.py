@@ -2,7 +2,7 @@
 
 The arm moves in the world x-y plane (gravity along -y), joints about +z. Task vector
 ``X = [x, y, theta]``: the tool point (end of link 3) and the hand angle ``theta = q1 + q2 + q3``
-measured from +x. The arm's data live here once; the MJCF in ``assets/planar.xml`` is checked
+measured from +x. The arm's data live here once; the MJCF in ``robots/planar/model.xml`` is checked
 against them by the tests.
 """
 

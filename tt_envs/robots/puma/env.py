@@ -16,7 +16,7 @@ from tt_envs.engine.mjc import mj_jac_site
 from tt_envs.envs.base import TargetTrackEnv, check_positive
 from tt_envs.jit import njit
 from tt_envs.linalg import matvec_into
-from tt_envs.robots.puma import (
+from tt_envs.robots.puma.kinematics import (
     PumaArm,
     gravity_from_subtrees,
     matrix_to_rotvec_into,
@@ -34,13 +34,13 @@ Q_START = (0.0, 0.0, 0.0, 0.0, math.pi / 2, 0.0)
 
 #: TT's virtual spring and damper per task axis, relative to ``c1``, ``c2`` (the paper's C_A).
 TT_AXIS_WEIGHTS = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
-#: Motor torque limits (N m), the actuators' ctrlrange in assets/puma.xml (Table 4 gives none):
+#: Motor torque limits (N m), the actuators' ctrlrange in robots/puma/model.xml (Table 4 gives none):
 #: 2.5x the largest static gravity torque (121 N m, joint 2 at the start) on joints 1-3 and 13x the
 #: wrist's (4.5 N m, joint 5) on joints 4-6. With the paper's gains they bind only in the first 3 ms,
 #: when both laws push ~1000 N into the wall (force gain 100 x the initial 10 N error); after 0.1 s
 #: the largest torque is ~130 N m (joint 2).
 TORQUE_LIMITS = (300.0, 300.0, 300.0, 60.0, 60.0, 60.0)
-#: Joint armature (kg m^2) in assets/puma.xml: rotor inertia on the wrist only (see the class docstring).
+#: Joint armature (kg m^2) in robots/puma/model.xml: rotor inertia on the wrist only (see the class docstring).
 ARMATURE = (0.0, 0.0, 0.0, 0.4, 0.4, 0.4)
 
 #: The paper's PUMA gains, the captions of Figs. 6 (HC) and 7 (TT); no conversion is needed (its force
@@ -91,8 +91,8 @@ class PumaRobot(NamedTuple):
 class PumaWallEnv(TargetTrackEnv, EzPickle):
     r"""The paper's PUMA pressing a wall (Table 4 arm; Table 5, Figs. 6-7).
 
-    The arm is Table 4 in zero-position notation (``assets/puma.xml``, kinematics in
-    :mod:`tt_envs.robots.puma`): six revolute joints, lengths converted from inches, link 3's
+    The arm is Table 4 in zero-position notation (``robots/puma/model.xml``, kinematics in
+    :mod:`tt_envs.robots.puma.kinematics`): six revolute joints, lengths converted from inches, link 3's
     inertia corrected to a physical one (``I_yy`` 1.585 -> 1.439), a rotor inertia of 0.4 kg m^2
     on each wrist joint (see Model below), torque motors limited to ``TORQUE_LIMITS``
     (+-300 N m on joints 1-3, +-60 N m on 4-6), gravity -9.81 along z and the same gravity
@@ -124,7 +124,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
     orientation too; with the wrist's rotor inertia the 2000 N m/rad spring is a 70 rad/s mode,
     well inside the 1 ms step). ``position`` and ``force`` are HC with ``S = I`` and ``S = 0``.
     ``J`` is read from MuJoCo (``mj_jacSite`` at site ``tool``) each step; it equals Eq. 9 of
-    :class:`~tt_envs.robots.puma.PumaArm` (tested), as does ``g(q)``.
+    :class:`~tt_envs.robots.puma.kinematics.PumaArm` (tested), as does ``g(q)``.
 
     **Model notes.** The wrist joints carry 0.4 kg m^2 of armature (about twice the PUMA 560's
     reflected wrist-rotor inertias, 0.17-0.19 kg m^2): HC's joint-space ``Kd = 400`` on joint 6's
@@ -261,7 +261,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
                                  damping=check_positive("wall_damping", wall_damping, allow_zero=True),
                                  friction=opts.friction)
 
-        with resources.as_file(resources.files("tt_envs") / "assets" / "puma.xml") as path:
+        with resources.as_file(resources.files("tt_envs.robots.puma") / "model.xml") as path:
             model = mujoco.MjModel.from_xml_path(str(path))
         model.opt.timestep = opts.physics_dt
         model.geom_pos[model.geom("wall").id] = (self.wall_x + 0.01, x_start[1], x_start[2] + amplitude)
@@ -289,7 +289,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         m, d, s = self.model, self.data, self._tool_site
         links = [m.body(f"link{i}").id for i in range(1, 7)]
         if links != list(range(links[0], links[0] + 6)) or list(m.jnt_bodyid) != links:
-            raise RuntimeError("assets/puma.xml: expected bodies link1..link6 in order, one hinge each")
+            raise RuntimeError("robots/puma/model.xml: expected bodies link1..link6 in order, one hinge each")
         self._jacp, self._jacr = self._J[:3], self._J[3:]  # mj_jacSite writes straight into J
         self._site_pos = d.site_xpos[s]
         self._Ra = d.site_xmat[s].reshape(3, 3)
@@ -301,7 +301,7 @@ class PumaWallEnv(TargetTrackEnv, EzPickle):
         self._subtree_mass = m.body_subtreemass[links[0]:links[0] + 6].copy()
         self._g_mag = float(-m.opt.gravity[2])
         if np.any(m.opt.gravity[:2] != 0.0):
-            raise RuntimeError("assets/puma.xml: gravity must act along world z")
+            raise RuntimeError("robots/puma/model.xml: gravity must act along world z")
         # Scratch the hooks write every physics step: in this env's batch rows (a vector env's threads
         # would otherwise write neighbouring envs' small arrays on one cache line).
         z = self._batch.zeros

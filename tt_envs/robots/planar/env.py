@@ -13,7 +13,7 @@ from gymnasium.utils import EzPickle
 from tt_envs.control.table import ForceScaledWindup, LawGains
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.jit import njit
-from tt_envs.robots.planar import PlanarArm, planar_fk, planar_gravity, planar_jacobian
+from tt_envs.robots.planar.kinematics import PlanarArm, planar_fk, planar_gravity, planar_jacobian
 from tt_envs.tasks.disturbances import SinusoidalForce
 from tt_envs.tasks.surfaces import PenaltyContact, Plane, RampPlane
 from tt_envs.tasks.trajectories import AxisTrajectory, ConstantSpeedStroke, Sinusoid
@@ -245,7 +245,7 @@ class PlanarWallEnv(TargetTrackEnv, EzPickle):
             dist = SinusoidalForce(amplitude=float(disturbance_amplitude),
                                    frequency=float(disturbance_frequency), direction=(1.0, 0.0, 0.0))
 
-        with resources.as_file(resources.files("tt_envs") / "assets" / "planar.xml") as path:
+        with resources.as_file(resources.files("tt_envs.robots.planar") / "model.xml") as path:
             model = mujoco.MjModel.from_xml_path(str(path))
         model.opt.timestep = opts.physics_dt
         self._place_visuals(model, surf)

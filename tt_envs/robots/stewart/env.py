@@ -14,7 +14,7 @@ from tt_envs.control.table import LawGains
 from tt_envs.envs.base import TargetTrackEnv, check_choice, check_positive
 from tt_envs.envs.options import MAX_PHYSICS_STEPS
 from tt_envs.jit import njit
-from tt_envs.robots.stewart import (
+from tt_envs.robots.stewart.kinematics import (
     GRAVITY,
     ForwardKinematics,
     LegMasses,
@@ -46,7 +46,7 @@ FORCE_REJECTED = (
 
 #: Anti-windup: the integral term alone never exceeds this leg force (N).
 WINDUP_LIMIT = 200.0
-#: Masses of the MJCF (assets/stewart.xml), used by the gravity compensation; a test checks them.
+#: Masses of the MJCF (robots/stewart/model.xml), used by the gravity compensation; a test checks them.
 PLATFORM_MASS = 2.0
 LEG_MASSES = LegMasses(cylinder=0.3, cylinder_com=0.3, rod=0.15, rod_com=0.3)
 
@@ -130,7 +130,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     Six UPS legs (universal joint at the base point ``M_i``, prismatic joint with a force motor,
     spherical joint at the platform point ``N_i``; Tables 6-7) carry a free platform whose centre H
     is the tool point. MuJoCo closes each leg on the platform with a ``connect`` equality (see
-    ``assets/stewart.xml`` for masses and solver settings). The plane ``z = 1`` is a penalty
+    ``robots/stewart/model.xml`` for masses and solver settings). The plane ``z = 1`` is a penalty
     contact: the platform pushes it upward with ``F_z = plane_stiffness (z - 1)`` (the paper's
     ``F_z^a = -100 (z^a - 1)`` is the same law for the reaction), frictionless by default. H starts
     at the home pose ``(0, 0, 1)``, zero orientation: touching the plane with zero force.
@@ -169,7 +169,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     ``inner_loop="compiled"`` (default) runs the 1 kHz loop in numba (``engine/build.py``, with the
     hooks ``_sense_kernel``, ``_pose_error_kernel``, ``_task_wrench_kernel`` at the bottom of this
     module); ``"python"`` is the reference loop it equals (tests/test_compiled_loop.py). Both call the
-    same kinematics kernels (``robots/stewart.py``).
+    same kinematics kernels (``robots/stewart/kinematics.py``).
 
     ## Action Space
     That is ``action_mode="gains"`` (the default).
@@ -333,7 +333,7 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
                                  damping=check_positive("plane_damping", plane_damping, allow_zero=True),
                                  friction=opts.friction)
 
-        with resources.as_file(resources.files("tt_envs") / "assets" / "stewart.xml") as path:
+        with resources.as_file(resources.files("tt_envs.robots.stewart") / "model.xml") as path:
             model = mujoco.MjModel.from_xml_path(str(path))
         model.opt.timestep = opts.physics_dt
         model.opt.gravity[:] = (0.0, 0.0, -GRAVITY if self.gravity else 0.0)
