@@ -49,6 +49,9 @@ class CompiledStep(NamedTuple):
     agent_step: Callable
     #: ``observe(rec)``: write the observation of the current state into ``rec.out.obs``.
     observe: Callable
+    #: ``sense_now(rec, k, mode) -> normal force``: the sensing half of physics step ``k`` at the current state,
+    #: for Python callers (``template.SENSE_*`` modes).
+    sense_now: Callable
     #: ``batch_step(recs, actions, active, ok, ctl, helper, seen, spin_ns, fns)``: ``agent_step`` over a
     #: vector env's envs (``tt_envs.vector``), by the caller and its helper threads at once (``engine/sync.py``).
     batch_step: Callable
@@ -186,9 +189,11 @@ def make_step(sense: Callable, pose_error: Callable, task_wrench: Callable, law_
     if step is None:
         if python:
             module = _python_module(key)
-            step = CompiledStep(agent_step=module.agent_step, observe=observe_python, batch_step=module.batch_step)
+            step = CompiledStep(agent_step=module.agent_step, observe=observe_python, sense_now=module.sense_now,
+                                batch_step=module.batch_step)
         else:
             module = _step_module(key)
-            step = CompiledStep(agent_step=module.agent_step, observe=observe, batch_step=module.batch_step)
+            step = CompiledStep(agent_step=module.agent_step, observe=observe, sense_now=module.sense_now,
+                                batch_step=module.batch_step)
         table[key] = step
     return step

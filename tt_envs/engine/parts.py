@@ -1,6 +1,10 @@
-"""The compiled step's parts (numba, inlined into every generated step): the observation, the action,
-the reward terms and the protective stop's charge. The template (``engine/template.py``) imports them;
-``engine/build.py`` turns the template into one step per (robot hooks, law kernel)."""
+"""The compiled step's parts (numba, inlined into every generated step): the sensing half of a physics
+step (force series, masked errors, contact, the sensor's reading), its log row, the observation, the
+action, the reward terms and the protective stop's charge. The template (``engine/template.py``) imports
+them, in its physics loop and in ``sense_now``, the entry Python callers sense through, so each is
+written once; ``engine/build.py`` turns the template into one step per (robot hooks, law kernel). The
+sensing parts take the arrays themselves, not the records: the physics loop binds every array once, and
+a record's field read inside the loop would take and drop a reference each physics step."""
 
 from __future__ import annotations
 
@@ -11,7 +15,7 @@ import mujoco
 from tt_envs.control.impedance import damping_into
 from tt_envs.engine.episode import episode_flags
 from tt_envs.jit import njit
-from tt_envs.tasks.kernels import phase_angle
+from tt_envs.tasks.kernels import contact_force, phase_angle, surface_query, terrain_contact
 
 #: ``act.mode`` of each ``action_mode`` keyword value.
 ACTION_MODE_IDS = {"gains": 0, "residual": 1, "torque": 2, "impedance": 3, "impedance_variable": 4}
@@ -176,3 +180,70 @@ def finish_step(cfg, out, log, task, k0: int, stop: int) -> None:
         out.x_des[i] = log.x_des[kl, i]
         out.f[i] = log.f[kl, i]
         out.f_des[i] = log.f_des[kl, i]
+
+
+# ---------------------------------------------------------------------------------- the sensing half
+#: ``sense_now``'s modes: the errors only; with the contact force and the sensor's reading; or, as at a
+#: reset (the episode starts unloaded), with ``F = 0``, the sensor's reading of it and log row ``k``.
+SENSE_ERRORS, SENSE_CONTACT, SENSE_UNLOADED = 0, 1, 2
+
+
+@njit(inline="always")
+def series_force(series, k: int, force_dir, F_d, command) -> None:
+    """A family's force steps: the desired force of physics step ``k`` (``series[k, 1]`` along ``force_dir``)."""
+    fdk = series[k, 1]
+    for i in range(F_d.size):
+        F_d[i] = force_dir[i] * fdk
+    command[0] = fdk
+
+
+@njit(inline="always")
+def mask_errors(delta, v, v_d, X_e, V_e) -> float:
+    """``X_e <- S X_e`` (the pose error already in ``X_e``) and ``V_e = S (V^d - V^a)``; returns ``||S X_e||^2``."""
+    e2 = 0.0
+    for i in range(delta.size):
+        X_e[i] *= delta[i]
+        V_e[i] = (v_d[i] - v[i]) * delta[i]
+        e2 += X_e[i] * X_e[i]
+    return e2
+
+
+@njit(inline="always")
+def contact_at(surf_kind, surf_params, terrain_on, terrain_geom, terrain, contact_params, contact_now, tool_pos,
+               tool_vel, nrm, v_t, f_world) -> tuple[float, float]:
+    """The penalty contact at the tool: the surface (and a family's terrain) at ``tool_pos``, the
+    tangential velocity ``v_t``, the world force ``f_world``; returns the normal force and the depth."""
+    depth, rate = surface_query(surf_kind, surf_params, tool_pos, tool_vel, nrm)
+    if terrain_on:
+        depth, rate = terrain_contact(terrain_geom, terrain, tool_pos, tool_vel, depth, nrm, contact_params,
+                                      contact_now)
+    vn = nrm[0] * tool_vel[0] + nrm[1] * tool_vel[1] + nrm[2] * tool_vel[2]
+    for i in range(3):
+        v_t[i] = tool_vel[i] - nrm[i] * vn
+    fn = contact_force(contact_now if terrain_on else contact_params, depth, rate, nrm, v_t, f_world)
+    return fn, depth
+
+
+@njit(inline="always")
+def sensor_reading(F_d, F, force_mask, bias, noise, k: int, F_e, F_meas, F_e_meas) -> None:
+    """The true force error ``F_e = (I-S)(F^d - F)`` and the force sensor's reading with noise sample ``k``
+    (``F_meas``, ``F_e_meas``: what the law sees; rewards and logs use the true ``F``)."""
+    for i in range(F.size):
+        F_e[i] = (F_d[i] - F[i]) * force_mask[i]
+        F_meas[i] = F[i] + (bias[i] + noise[k, i]) * force_mask[i]
+        F_e_meas[i] = (F_d[i] - F_meas[i]) * force_mask[i]
+
+
+@njit(inline="always")
+def log_task_row(log_t, log_x, log_xd, log_f, log_fd, log_Xe, log_Fe, k: int, t: float, delta, force_mask, x, x_d,
+                 F, F_d, X_e, F_e) -> None:
+    """Row ``k`` of the episode log's task columns. In an uncontrolled direction the desired value is
+    the actual one (``x_des`` on force axes, ``f_des`` on position axes)."""
+    log_t[k] = t
+    for i in range(delta.size):
+        log_x[k, i] = x[i]
+        log_xd[k, i] = x_d[i] * delta[i] + force_mask[i] * x[i]
+        log_f[k, i] = F[i]
+        log_fd[k, i] = F_d[i] * force_mask[i] + delta[i] * F[i]
+        log_Xe[k, i] = X_e[i]
+        log_Fe[k, i] = F_e[i]

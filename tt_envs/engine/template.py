@@ -11,17 +11,26 @@ import math
 
 from tt_envs.control.impedance import IMPEDANCE_SERIAL, osc_parallel_into, osc_serial_into, spring_into
 from tt_envs.engine.mjc import mj_apply_ft, mj_solve_m, mj_step1, mj_step2
-from tt_envs.engine.parts import BADQACC, STOP_DIVERGED, STOP_FORCE, apply_action, finish_step, write_observation
+from tt_envs.engine.parts import (
+    BADQACC,
+    SENSE_CONTACT,
+    SENSE_ERRORS,
+    SENSE_UNLOADED,
+    STOP_DIVERGED,
+    STOP_FORCE,
+    apply_action,
+    contact_at,
+    finish_step,
+    log_task_row,
+    mask_errors,
+    sensor_reading,
+    series_force,
+    write_observation,
+)
 from tt_envs.engine.sync import ASLEEP, STOPPED, claim, enter, leave, publish, wait_for_work, wait_idle
 from tt_envs.envs.adapt import adapt_push, adapt_update
 from tt_envs.jit import njit
-from tt_envs.tasks.kernels import (
-    axis_trajectory,
-    contact_force,
-    sinusoidal_force,
-    surface_query,
-    terrain_contact,
-)
+from tt_envs.tasks.kernels import axis_trajectory, sinusoidal_force
 
 # <hooks>: the generator replaces these lines with ``from MODULE import NAME as sense`` and so on.
 sense = pose_error = task_wrench = law_kernel = None
@@ -72,39 +81,22 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
     for k in range(k0, k1):
         mj_step1(mj)
         if series_on:
-            fdk = series[k, 1]
-            for i in range(n):
-                F_d[i] = force_dir[i] * fdk
-            command[0] = fdk
+            series_force(series, k, force_dir, F_d, command)
         sense(rob, mj, st, k)
         axis_trajectory(traj_kind, traj_params, traj_base, traj_axis, t, x_d, v_d)
         pose_error(rob, x_d, x, X_e)
-        e2 = 0.0
-        for i in range(n):
-            X_e[i] *= delta[i]
-            V_e[i] = (v_d[i] - v[i]) * delta[i]
-            e2 += X_e[i] * X_e[i]
+        e2 = mask_errors(delta, v, v_d, X_e, V_e)
         # Out of the workspace (nothing the env models), or a NaN pose from a finite state.
         if not math.sqrt(e2) <= e_limit:
             stop = STOP_DIVERGED
             out_k[0], stop_step[0], stop_time[0] = k, k, t
             break
-        depth, rate = surface_query(surf_kind, surf_params, tool_pos, tool_vel, nrm)
-        if terrain_on:
-            depth, rate = terrain_contact(terrain_geom, terrain, tool_pos, tool_vel, depth, nrm, contact_params,
-                                          contact_now)
-        vn = nrm[0] * tool_vel[0] + nrm[1] * tool_vel[1] + nrm[2] * tool_vel[2]
-        for i in range(3):
-            v_t[i] = tool_vel[i] - nrm[i] * vn
-        fn = contact_force(contact_now if terrain_on else contact_params, depth, rate, nrm, v_t, f_world)
+        fn, depth = contact_at(surf_kind, surf_params, terrain_on, terrain_geom, terrain, contact_params,
+                               contact_now, tool_pos, tool_vel, nrm, v_t, f_world)
         if fn > f_limit:
             stop = STOP_FORCE  # this step still runs: its torques are applied, its errors counted
         task_wrench(rob, f_world, F)
-        for i in range(n):
-            F_e[i] = (F_d[i] - F[i]) * force_mask[i]
-            # The force sensor's reading, which the law sees (rewards and logs use the true F).
-            F_meas[i] = F[i] + (bias[i] + noise[k, i]) * force_mask[i]
-            F_e_meas[i] = (F_d[i] - F_meas[i]) * force_mask[i]
+        sensor_reading(F_d, F, force_mask, bias, noise, k, F_e, F_meas, F_e_meas)
         if ad_on:
             adapt_update(ad_state, ad_coef, force_dir, F_d, F_meas, X_e, tool_pos, normal0)
         if law_on:
@@ -139,15 +131,8 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
                 for i in range(3):
                     f_dist[i] += burst * dist_dir[i]
             mj_apply_ft(mj, f_dist, zero3, xipos[dist_body], dist_body, qfrc)
-        log_t[k] = t
-        for i in range(n):
-            log_x[k, i] = x[i]
-            # In an uncontrolled direction the desired value is the actual one.
-            log_xd[k, i] = x_d[i] * delta[i] + force_mask[i] * x[i]
-            log_f[k, i] = F[i]
-            log_fd[k, i] = F_d[i] * force_mask[i] + delta[i] * F[i]
-            log_Xe[k, i] = X_e[i]
-            log_Fe[k, i] = F_e[i]
+        log_task_row(log_t, log_x, log_xd, log_f, log_fd, log_Xe, log_Fe, k, t, delta, force_mask, x, x_d, F, F_d,
+                     X_e, F_e)
         for j in range(nu):
             log_tau[k, j] = min(max(ctrl[j], ctrl_lo[j]), ctrl_hi[j])  # what the motors apply
         log_fn[k] = fn
@@ -176,6 +161,39 @@ def physics(mj, rob, task, law, act, sens, st, log, cfg, out, ad, k0: int, k1: i
         out_k[0] = k + 1
     out_t[0] = t
     return stop
+
+@njit(cache=True)
+def sense_now(rec, k: int, mode: int) -> float:
+    """The sensing half of physics step ``k`` at the current state, for Python callers (``reset``,
+    ``scripted_torque``; ``envs/sensing.py``): the force series, the robot's ``sense``, the trajectory and
+    the masked errors, then as ``mode`` says (``SENSE_*``) the contact force, ``F`` and the sensor's
+    reading: each the same part the physics loop runs. Returns the normal force (0 without contact)."""
+    mj, rob, task, sens, st, log = rec.mj, rec.robot, rec.task, rec.sensor, rec.state, rec.log
+    k = min(k, rec.cfg.n_physics - 1)  # after the episode's last step: its last sample
+    t = rec.out.t[0]
+    if task.family_on[1]:
+        series_force(task.series, k, task.force_dir, task.F_d, task.command)
+    sense(rob, mj, st, k)
+    axis_trajectory(task.traj_kind, task.traj_params, task.traj_base, task.traj_axis, t, st.x_d, st.v_d)
+    pose_error(rob, st.x_d, st.x, st.X_e)
+    mask_errors(task.delta, st.v, st.v_d, st.X_e, st.V_e)
+    fn = 0.0
+    if mode == SENSE_ERRORS:
+        return fn
+    if mode == SENSE_CONTACT:
+        fn, _ = contact_at(task.surf_kind, task.surf_params, task.family_on[0], task.terrain_geom, task.terrain,
+                           task.contact_params, task.contact_now, st.tool_pos, st.tool_vel, st.normal, st.v_t,
+                           st.f_world)
+        task_wrench(rob, st.f_world, st.F)
+    else:
+        for i in range(st.F.size):
+            st.F[i] = 0.0
+    sensor_reading(task.F_d, st.F, task.force_mask, sens.bias, sens.noise, k, st.F_e, st.F_meas, st.F_e_meas)
+    if mode == SENSE_UNLOADED:
+        log_task_row(log.t, log.x, log.x_des, log.f, log.f_des, log.X_e, log.F_e, k, t, task.delta, task.force_mask,
+                     st.x, st.x_d, st.F, task.F_d, st.X_e, st.F_e)
+    return fn
+
 
 @njit(cache=True)
 def agent_step(rec, action) -> bool:

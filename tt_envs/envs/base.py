@@ -47,6 +47,7 @@ from tt_envs.control.table import (
     controller_table,
 )
 from tt_envs.engine.episode import episode_flags_py
+from tt_envs.engine.parts import SENSE_UNLOADED
 from tt_envs.engine.records import Batch
 from tt_envs.envs import adapt
 from tt_envs.envs.buffers import PythonStepRecord, StepBuffers
@@ -658,7 +659,11 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         o.stop_step[0] = o.stop_time[0] = -1.0  # no protective stop (yet); not NaN: info must compare equal
         if self._rec is None:
             self._build_step()
-        self._refresh_task_state()
+        for arr in self._log.values():
+            arr[:] = 0.0
+        # The step's sensing at the start state, unloaded (F = 0: the episode starts without contact
+        # force), with the sensor's first reading and the log's first row.
+        self._sense_now(SENSE_UNLOADED)
         # The impedance target starts at the start pose: the zero action holds it.
         self._imp_target[:] = self._x
         self._imp_err[:] = 0.0
@@ -666,17 +671,6 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
         damping_into(self._imp_kp, self.impedance.damping_ratio, self._imp_kd)
         adapt.adapt_reset(self._adapt_state, self._adapt_hist, self._adapt_coef, self._tool_pos,
                           self._surface_normal0)
-        self._F[:] = 0.0
-        np.subtract(self.desired_force, self._F, out=self._F_e)
-        self._F_e *= self.force_mask
-        np.multiply(self._bias + self._noise[0], self.force_mask, out=self._F_meas)
-        np.subtract(self.desired_force, self._F_meas, out=self._F_e_meas)
-        self._F_e_meas *= self.force_mask
-        for arr in self._log.values():
-            arr[:] = 0.0
-        self._log["x"][0] = self._x
-        self._log["x_des"][0] = self.delta * self._x_d + self.force_mask * self._x
-        self._log["f_des"][0] = self.force_mask * self.desired_force
         if self.render_mode == "human":
             self.render()
         o.ended[0] = False

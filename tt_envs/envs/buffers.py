@@ -88,7 +88,6 @@ class StepBuffers:
         self._v_t, self._f_world, self._f_on_tool, self._f_dist = (
             z(f"st.{k}", 3) for k in ("v_t", "f_world", "f_on_tool", "f_dist"))
         self._zero3 = np.zeros(3)
-        self._depth = 0.0
         # Per-physics-step episode log (also the data behind metrics and plots).
         self._log = {
             "t": z("log.t", N), "x": z("log.x", (N, n)), "x_des": z("log.x_des", (N, n)), "f": z("log.f", (N, n)),

@@ -1,7 +1,7 @@
-"""The physics step's sensing run from Python, mixed into :class:`~tt_envs.envs.base.TargetTrackEnv`:
-the robot's compiled hooks run as plain Python and the task state and contact force at the current
-state, for what happens outside the step (reset, scripted torque policies, tests). The step itself
-(``engine/template.py``) does the same in the same buffers."""
+"""The physics step's sensing for Python callers, mixed into :class:`~tt_envs.envs.base.TargetTrackEnv`:
+reset and scripted torque policies sense through the step's own sensing half (``engine/template.py``'s
+``sense_now``, the same parts the physics loop runs, in the same buffers); the robot's hooks run as
+plain Python for tests and analysis; ``control_inputs`` copies what the law reads."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from tt_envs.engine.parts import SENSE_CONTACT
 from tt_envs.jit import as_python
-from tt_envs.tasks.kernels import contact_force, terrain_contact
 
 
 @dataclass(frozen=True)
@@ -58,45 +58,10 @@ class Sensing:
     def _task_wrench(self, f_world: np.ndarray, out: np.ndarray) -> None:
         as_python(self._hooks[2])(self._records.robot, f_world, out)
 
-    def _refresh_task_state(self) -> None:
-        """Sense and compute desired values and errors at the current state (no contact force yet)."""
-        self._sense()
-        self.trajectory(self.data.time, self._x_d, self._v_d)
-        self._pose_error(self._x_d, self._x, self._X_e)
-        self._X_e *= self.delta
-        np.subtract(self._v_d, self._v, out=self._V_e)
-        self._V_e *= self.delta
-
-    def _sense_contact(self, k: int) -> float:
-        """Contact force at the sensed tool state: world force, task wrench ``F``, true force error
-        ``F_e`` and what the sensor reports (``F_meas``, ``F_e_meas``, with noise sample ``k``).
-        Returns the normal force; the penetration depth is left in ``_depth``."""
-        depth, rate = self.surface.query(self._tool_pos, self._tool_vel, self._normal)
-        if self._family_on[0]:
-            depth, rate = terrain_contact(self._terrain_geom, self._terrain, self._tool_pos, self._tool_vel, depth,
-                                          self._normal, self.contact.params, self._contact_now)
-        n = self._normal
-        np.multiply(n, n @ self._tool_vel, out=self._v_t)
-        np.subtract(self._tool_vel, self._v_t, out=self._v_t)
-        # The terrain's local stiffness and friction when a family's path features are on.
-        params = self._contact_now if self._family_on[0] else self.contact.params
-        fn = contact_force(params, float(depth), float(rate), n, self._v_t, self._f_world)
-        self._depth = depth
-        self._task_wrench(self._f_world, self._F)
-        np.subtract(self.desired_force, self._F, out=self._F_e)
-        self._F_e *= self.force_mask
-        noise = self._noise[min(k, self.n_physics - 1)]
-        for i in range(self.n_task):
-            self._F_meas[i] = self._F[i] + (self._bias[i] + noise[i]) * self.force_mask[i]
-            self._F_e_meas[i] = (self.desired_force[i] - self._F_meas[i]) * self.force_mask[i]
-        return fn
-
-    def _apply_series(self, k: int) -> None:
-        """The desired force of physics step ``k`` from the scenario's force steps (families)."""
-        if self._family_on[1]:
-            fd = self._series[min(k, self.n_physics - 1), 1]
-            np.multiply(self.force_direction, fd, out=self.desired_force)
-            self._command[0] = fd
+    def _sense_now(self, mode: int) -> float:
+        """The step's own sensing half at the current state and physics step (``engine/template.py``,
+        ``sense_now``: compiled, or as plain Python in the reference loop); returns the normal force."""
+        return self._step_fns.sense_now(self._rec, self._k, mode)
 
     def scripted_torque(self) -> np.ndarray:
         """The torques the env's own law (``controller``, current gains) would apply now.
@@ -111,9 +76,7 @@ class Sensing:
         if self._out.ended[0]:  # truncated, stopped, or not started
             raise RuntimeError("scripted_torque() needs a running episode: call reset() first")
         mujoco.mj_forward(self.model, self.data)
-        self._apply_series(self._k)
-        self._refresh_task_state()
-        self._sense_contact(self._k)
+        self._sense_now(SENSE_CONTACT)
         self.law.compute_into(self._tau_script, self._J, self._X_e, self._V_e, self._F_e_meas, self.desired_force,
                               self._g, self.dt_physics)
         return self._tau_script.copy()
