@@ -21,7 +21,7 @@ from pathlib import Path
 import gymnasium as gym
 
 import tt_envs  # noqa: F401
-from tt_envs.families import FAMILIES, FEATURE_KEYS
+from tt_envs.families import FAMILIES, FEATURE_KEYS, offered
 from tt_envs.scenarios import HELDOUT_DIR, PARAMETERS, ROBOT_ENV_IDS, heldout_name
 
 #: Episode length of the held-out episodes: the env's default (the paper experiments' length).
@@ -52,7 +52,7 @@ def main() -> None:
     chosen = (["stationary"] if args.stationary else []) + list(args.families)
     for robot, env_id in ROBOT_ENV_IDS.items():
         for family in chosen:
-            if robot not in FAMILIES[family].robots:
+            if family not in offered(robot):
                 continue
             j = list(FAMILIES).index(family)
             seed = args.seed + 1000 * j

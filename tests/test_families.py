@@ -12,8 +12,7 @@ from tt_envs.envs import adapt
 from tt_envs.registry import robot
 
 ENV_IDS = ["TargetTrack-Planar-v0", "TargetTrack-PUMA-v0", "TargetTrack-Stewart-v0"]
-FAMILY_CASES = [(env_id, fam) for env_id in ENV_IDS for fam, f in families.FAMILIES.items()
-                if robot(env_id).name in f.robots]
+FAMILY_CASES = [(env_id, fam) for env_id in ENV_IDS for fam in families.offered(robot(env_id).name)]
 
 # Every feature early in the path and in time, so that a 1.5 s episode crosses all of them.
 FEATURES = {

@@ -53,7 +53,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -105,19 +105,21 @@ class FamilyContext:
     stiffness: float         # N/m, the env's nominal stiffness (keyword)
     force_limit: float       # N
     max_desired_force: float  # N
+    #: stiffness_patches' range, as factors of ``stiffness`` (log-uniform): the env class's
+    #: ``patch_stiffness_range``.
+    patch_stiffness: tuple[float, float] = (0.25, 8.0)
 
 
 @dataclass(frozen=True)
 class Family:
-    """One scenario family: the robots it applies to, the scenario keys it draws, and the privileged
-    state a schedule oracle reads (``TargetTrackEnv.privileged_state()`` key ``feature``)."""
+    """One scenario family: the scenario keys it draws, and the privileged state a schedule oracle reads
+    (``TargetTrackEnv.privileged_state()`` key ``feature``). Which robots take it is the robots' own data
+    (an env class's ``refused_families``, with the reason; :func:`offered`)."""
 
     name: str
     doc: str
     keys: tuple[str, ...] = ()
-    robots: tuple[str, ...] = ("planar", "puma", "stewart")
     feature: str = "path"
-    why_not: dict[str, str] = field(default_factory=dict)
 
     def draw(self, rng: np.random.Generator, ctx: FamilyContext) -> dict[str, list[dict[str, float]]]:
         """This family's feature records for one episode (empty for ``stationary``)."""
@@ -135,9 +137,7 @@ FAMILIES: dict[str, Family] = {f.name: f for f in (
     Family("force_steps", "2-4 steps of the desired force (0.5-1.5 x)", keys=("force_steps",),
            feature="desired_force"),
     Family("surface_edges", "1-2 grooves 0.5-3 mm deep across the path: contact loss and impact",
-           keys=("grooves",), robots=("planar", "puma"), feature="surface_height",
-           why_not={"stewart": "the platform's task is a penalty plane z = 1 with no geometry along x; a groove "
-                               "in it would be a change of the plane's rest height, which force_steps already covers"}),
+           keys=("grooves",), feature="surface_height"),
 )}
 
 
@@ -154,11 +154,22 @@ def family_of(randomize: Any) -> str | None:
     return None
 
 
+def offered(robot: str) -> list[str]:
+    """The families the robot's env takes, in :data:`FAMILIES` order (its class's ``refused_families`` left out)."""
+    from tt_envs.registry import robot as find_robot
+
+    refused = find_robot(robot).env_class().refused_families
+    return [name for name in FAMILIES if name not in refused]
+
+
 def check_family_robot(family: str, robot: str) -> None:
-    f = FAMILIES[family]
-    if robot not in f.robots:
-        raise ValueError(f"randomize={family!r} is not available on the {robot} env ({f.why_not.get(robot, '')}); "
-                         f"families here: {[n for n, g in FAMILIES.items() if robot in g.robots]}")
+    """Refuse a family the robot's env does not take, with the robot's reason and the families it takes."""
+    from tt_envs.registry import robot as find_robot
+
+    reason = find_robot(robot).env_class().refused_families.get(family)
+    if reason is not None:
+        raise ValueError(f"randomize={family!r} is not available on the {robot} env ({reason}); "
+                         f"families here: {offered(robot)}")
 
 
 # ----------------------------------------------------------------------------- draws
@@ -177,14 +188,9 @@ def _slots(rng: np.random.Generator, stroke: float, n: int, width: tuple[float, 
     return out
 
 
-#: Patch stiffness as a factor of the env's nominal stiffness (log-uniform). The platform's plane is
-#: soft (100 N/m: 10 cm of penetration at 10 N), so its range is narrower (workspace).
-PATCH_STIFFNESS_FACTOR = {"planar": (0.25, 8.0), "puma": (0.25, 8.0), "stewart": (0.5, 4.0)}
-
-
 def _draw_stiffness(rng: np.random.Generator, ctx: FamilyContext) -> list[dict[str, float]]:
     n = int(rng.integers(2, 4))
-    lo, hi = PATCH_STIFFNESS_FACTOR[ctx.robot]
+    lo, hi = ctx.patch_stiffness
     return [{"start": s, "end": e, "stiffness": ctx.stiffness * 10.0 ** float(rng.uniform(math.log10(lo),
                                                                                           math.log10(hi))),
              "blend": b} for s, e, b in _slots(rng, ctx.stroke, n, (0.3, 0.5), (0.08, 0.15))]

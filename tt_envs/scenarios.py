@@ -295,8 +295,9 @@ def heldout_name(robot: str, family: str = "stationary") -> str:
 
 def heldout_names() -> list[str]:
     """Every shipped held-out set name, robot by robot (stationary first, then the families)."""
-    return [heldout_name(r, f) for r in ROBOT_ENV_IDS for f, fam in FAMILIES.items()
-            if f == "stationary" or r in fam.robots]  # every robot has a stationary set
+    from tt_envs.families import offered
+
+    return [heldout_name(r, f) for r in ROBOT_ENV_IDS for f in offered(r)]  # every robot takes stationary
 #: The shipped held-out scenario files (the repository's configs/heldout/, installed as package data).
 HELDOUT_DIR = config_dir() / "heldout"
 HELDOUT_REQUIRED = ("heldout", "env_id", "scenarios")

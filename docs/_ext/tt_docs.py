@@ -190,14 +190,16 @@ def _keyword_table(cls: type, arguments: str) -> str:
 
 def _families_table(robot: str) -> str:
     from tt_envs.families import FAMILIES
+    from tt_envs.registry import robot as find_robot
     from tt_envs.resources import config_files
     from tt_envs.scenarios import heldout_name
 
     shipped = set(config_files())
+    refused = find_robot(robot).env_class().refused_families
     rows = ["| `randomize=` | what changes | held-out set (`tt-eval --suite`) |", "|---|---|---|"]
     for name, fam in FAMILIES.items():
-        if robot not in fam.robots:
-            rows.append(f'| `"{name}"` | not on this robot: {fam.why_not.get(robot, "")} | - |')
+        if name in refused:
+            rows.append(f'| `"{name}"` | not on this robot: {refused[name]} | - |')
             continue
         held = heldout_name(robot, name)
         suite = f"`heldout-{held}`" if f"heldout/{held}.yaml" in shipped else "-"

@@ -22,7 +22,7 @@ from studies.headroom.search import (
     evaluate_points,
     latin_hypercube,
 )
-from tt_envs.families import FAMILIES
+from tt_envs.families import FAMILIES, offered
 from tt_envs.scenarios import heldout_name
 
 LAWS = ("hybrid", "target_tracking")
@@ -104,7 +104,7 @@ def make_cells(robots: Sequence[str], fams: Sequence[str]) -> list[Cell]:
     cells = []
     for r in robots:
         for f in fams:
-            if r not in tuple(known[f].robots):
+            if f not in offered(r):
                 continue
             try:
                 hs = load_heldout(heldout_name(r, f))

@@ -454,6 +454,10 @@ class TargetTrackEnv(ScenarioSetup, Sensing, StepBuffers, Rendering, gym.Env):
     scenario_keywords: dict[str, str] = {}
     #: The robot's defaults for shared keywords that differ from SharedOptions' (e.g. episode_length).
     shared_defaults: dict[str, Any] = {}
+    #: Scenario families (``tt_envs.families``) the robot does not take, each with the reason.
+    refused_families: Mapping[str, str] = MappingProxyType({})
+    #: The ``stiffness_patches`` family's patch stiffness range, as factors of the nominal stiffness.
+    patch_stiffness_range: tuple[float, float] = (0.25, 8.0)
     #: Coarsest physics step the robot's contact and constraints stay stable with (s), and why.
     max_physics_dt: tuple[float, str] = (0.005, "too coarse for the 1 kHz inner loop")
 

@@ -91,7 +91,7 @@ class ScenarioSetup:
             robot=self.robot_name, stroke=self.stroke_length(sc["trajectory_amplitude"]),
             episode_length=self.episode_length, desired_force=float(sc["desired_force"]),
             stiffness=float(self.nominal_scenario["stiffness"]), force_limit=self.force_limit,
-            max_desired_force=self.max_desired_force)
+            max_desired_force=self.max_desired_force, patch_stiffness=tuple(self.patch_stiffness_range))
 
     def feature_limits(self) -> families.FeatureLimits:
         return families.FeatureLimits(force_limit=self.force_limit, max_desired_force=self.max_desired_force,

@@ -256,6 +256,11 @@ class StewartPlaneEnv(TargetTrackEnv, EzPickle):
     refused_controllers = {"force": FORCE_REJECTED}
     jacobians = ("J", "J_inv")   # _sense gives J^-1 and inverts it for a law that takes J
     native_jacobian = "J_inv"
+    refused_families = {"surface_edges": "the platform's task is a penalty plane z = 1 with no geometry along x; a "
+                                         "groove in it would be a change of the plane's rest height, which "
+                                         "force_steps already covers"}
+    #: The plane is soft (100 N/m: 10 cm of penetration at 10 N), so its patches' range is narrower (workspace).
+    patch_stiffness_range = (0.5, 4.0)
     scenario_keywords = {"stiffness": "plane_stiffness", "damping": "plane_damping"}
     max_desired_force = 5000.0  # N the legs can push along z at home (the limit is 5308 N)
     axis_names = ("x", "y", "z", "rx", "ry", "rz")
