@@ -296,8 +296,11 @@ def heldout_name(robot: str, family: str = "stationary") -> str:
 def heldout_names() -> list[str]:
     """Every shipped held-out set name, robot by robot (stationary first, then the families)."""
     from tt_envs.families import offered
+    from tt_envs.registry import ROBOTS
 
-    return [heldout_name(r, f) for r in ROBOT_ENV_IDS for f in offered(r)]  # every robot takes stationary
+    registered = {r.name for r in ROBOTS}
+    # Every robot takes stationary; one with no env class in the registry (a stand-in) takes only that.
+    return [heldout_name(r, f) for r in ROBOT_ENV_IDS for f in (offered(r) if r in registered else ["stationary"])]
 #: The shipped held-out scenario files (the repository's configs/heldout/, installed as package data).
 HELDOUT_DIR = config_dir() / "heldout"
 HELDOUT_REQUIRED = ("heldout", "env_id", "scenarios")
