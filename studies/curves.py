@@ -87,6 +87,10 @@ class RunCurve:
     mean_cost: list[float]  # held-out mean cost at each evaluation
     final_costs: list[float]  # the final model, per held-out scenario (train_summary.json)
     final_safety: list[bool]  # which of those ended on the force limit or diverged
+    # The final model's peak normal force per held-out scenario over that scenario's desired force (nan:
+    # not recorded, or the set is unreadable here): below 1 the tool never pressed as hard as asked, 5 is
+    # the default force limit. It tells an agent that lets go of the surface from one that presses too hard.
+    final_peak_force_ratio: list[float]
     total_timesteps: int
     total_episodes: int
     total_safety_terminations: int
@@ -119,6 +123,7 @@ def load_run(run_dir: str | Path) -> RunCurve:
         timesteps = [int(t) for t in data["timesteps"]]
         mean_cost = [float(-np.mean(r)) for r in data["results"]]
     rows = summary["final_heldout"]["per_scenario"]
+    desired = _desired_forces(summary["final_heldout"]["set"], cfg["env_id"], [str(r["name"]) for r in rows])
     return RunCurve(
         run=str(run_dir), name=cfg["name"], env_id=cfg["env_id"], algorithm=str(cfg.get("algorithm", "PPO")),
         seed=int(cfg["seed"]),
@@ -129,10 +134,29 @@ def load_run(run_dir: str | Path) -> RunCurve:
         safety_terminations=extra["safety_terminations"], mean_cost=mean_cost,
         final_costs=[float(r["cost"]) for r in rows],
         final_safety=[bool(r["diverged"] or r["force_limit_exceeded"]) for r in rows],
+        final_peak_force_ratio=[float(r.get("max_normal_force", math.nan)) / f for r, f in
+                                zip(rows, desired, strict=True)],
         total_timesteps=int(summary["timesteps"]), total_episodes=int(summary["episodes"]),
         total_safety_terminations=int(summary.get("safety_terminations", -1)),
         train_wall_time_s=float(summary.get("train_wall_time_s", summary["wall_time_s"])),
     )
+
+
+def _desired_forces(heldout: str, env_id: str, names: Sequence[str]) -> list[float]:
+    """The desired force (N) of each named held-out scenario: the scenario's own, else the set's keywords',
+    else the env's default; nan for every one where the set cannot be read here (a run evaluated on a file
+    that is not on this machine)."""
+    from tt_envs import registry
+    from tt_envs.scenarios import load_heldout
+
+    try:
+        hs = load_heldout(heldout)
+    except (OSError, ValueError, KeyError, TypeError):
+        return [math.nan] * len(names)
+    robot = next(r for r, e in registry.ROBOT_ENV_IDS.items() if e == env_id)
+    default = float(hs.env_kwargs.get("desired_force", registry.robot(robot).env_class().keywords()["desired_force"]))
+    by_name = {str(sc.get("name")): float(sc.get("desired_force", default)) for sc in hs.scenarios}
+    return [by_name.get(n, math.nan) for n in names]
 
 
 def _timing(env_id: str, env_kwargs: Mapping[str, Any]) -> tuple[float, float]:
@@ -363,11 +387,21 @@ def summarize(name: str, runs: Sequence[RunCurve], base: Mapping[str, Any]) -> d
         "final_vs_best_constant": mean / base["best_constant"] - 1.0,
         "final_vs_floor": mean / base["floor"] - 1.0,
         "final_safety_episodes": int(sum(sum(r.final_safety) for r in runs)),
+        "final_peak_force_ratio": _quantiles([x for r in runs for x in r.final_peak_force_ratio]),
+        "final_below_desired_force": int(sum(x < 1.0 for r in runs for x in r.final_peak_force_ratio)),
         "heldout_episodes": int(table.size),
         "safety_terminations": [r.total_safety_terminations for r in runs],
         "training_episodes": [r.total_episodes for r in runs],
         "train_wall_time_s": [r.train_wall_time_s for r in runs],
     }
+
+
+def _quantiles(values: Sequence[float]) -> dict[str, float] | None:
+    """Median, minimum and maximum over the finite values (None: none is finite)."""
+    x = np.array([v for v in values if math.isfinite(v)])
+    if not x.size:
+        return None
+    return {"median": float(np.median(x)), "min": float(x.min()), "max": float(x.max())}
 
 
 def _mode(name: str, robot: str) -> str:
@@ -396,7 +430,10 @@ def report_markdown(rows: Sequence[Mapping[str, Any]], baselines: Mapping[str, M
              "(and the one before training) at or below it, per seed (\"-\": that seed never did; \"not in N\": no "
              "seed did within the budget). The floor: the lowest cost any controller reached on the set (the "
              "per-scenario tuned constants' mean, `tt-headroom`). Safety terminations: training episodes ended by "
-             "the force limit or a diverged simulation, per seed.", ""]
+             "the force limit or a diverged simulation, per seed. Peak force: the final model's peak contact normal "
+             "force in each held-out episode over that episode's desired force (median [min, max] over scenarios and "
+             "seeds, and how many episodes never reached the desired force): well below 1, the agent let go of the "
+             "surface; at the force limit (5 by default), it pressed until the protective stop.", ""]
     for robot, base in baselines.items():
         lines += [f"## {robot}", "",
                   f"Baselines on the same held-out set: paper HC {base['paper_hc']:.4f}, paper TT "
@@ -406,8 +443,9 @@ def report_markdown(rows: Sequence[Mapping[str, Any]], baselines: Mapping[str, M
                   "",
                   "| mode | algorithm | seeds | untrained | final cost [95 % CI] | learnt | episodes to paper TT "
                   "| episodes to within 5 % of best constant | vs paper TT | vs best constant | vs floor "
+                  "| held-out peak force / desired (episodes below 1) "
                   "| safety terminations in training (of episodes) | training wall time (min) |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for row in sorted((r for r in rows if r["robot"] == robot), key=_row_order):
             safety = " / ".join(f"{s} ({s / max(n, 1):.0%})" for s, n in
                                 zip(row["safety_terminations"], row["training_episodes"], strict=True))
@@ -419,12 +457,15 @@ def report_markdown(rows: Sequence[Mapping[str, Any]], baselines: Mapping[str, M
                         if len(row["final_per_seed"]) > 1 else "")
             untrained = "-" if row["untrained_mean"] is None else f"{row['untrained_mean']:.4g}"
             learnt = {None: "-", True: "yes", False: "no"}[row.get("improved")]
+            q = row.get("final_peak_force_ratio")
+            peak = "-" if q is None else (f"{q['median']:.2g} [{q['min']:.2g}, {q['max']:.2g}] "
+                                          f"({row['final_below_desired_force']} of {row['heldout_episodes']})")
             lines.append(f"| {row['mode']} | {row['algorithm']} | {len(row['seeds'])} | {untrained} "
                          f"| {row['final_mean']:.4g} [{lo:.4g}, {hi:.4g}]{per_seed}{failed} | {learnt} "
                          f"| {_reach_text(row['episodes_to_paper_tt'], row['budget_sim_episodes'])} "
                          f"| {_reach_text(row['episodes_to_near_best'], row['budget_sim_episodes'])} "
                          f"| {100 * row['final_vs_paper_tt']:+.1f} % | {100 * row['final_vs_best_constant']:+.1f} % "
-                         f"| {100 * row['final_vs_floor']:+.1f} % | {safety} | {wall} |")
+                         f"| {100 * row['final_vs_floor']:+.1f} % | {peak} | {safety} | {wall} |")
         lines.append("")
     return "\n".join(lines)
 

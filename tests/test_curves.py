@@ -148,6 +148,14 @@ def test_report_from_runs(tmp_path):
     assert "| residual_tt | PPO | 2 |" in md and "| gains_episode | PPO | 2 |" in md and "not in" in md
     assert rows["puma_residual_tt"]["improved"] == (row["final_mean"] < row["untrained_mean"] and hi
                                                      < row["untrained_mean"])
+    # The peak-force ratio from the runs' own summaries and the held-out file, computed here again.
+    desired = {sc["name"]: sc["desired_force"] for sc in yaml.safe_load(heldout.read_text())["scenarios"]}
+    ratios = [p["max_normal_force"] / desired[p["name"]] for r in tt for p in
+              json.loads((Path(r.run) / "train_summary.json").read_text())["final_heldout"]["per_scenario"]]
+    assert row["final_peak_force_ratio"] == pytest.approx(
+        {"median": np.median(ratios), "min": min(ratios), "max": max(ratios)}, rel=1e-12)
+    assert row["final_below_desired_force"] == sum(x < 1 for x in ratios)
+    assert f"({row['final_below_desired_force']} of {row['heldout_episodes']}) |" in md
     assert (tmp_path / "out" / "curves_puma.png").stat().st_size > 10_000
     again = json.loads((tmp_path / "out" / "curves.json").read_text())
     assert again["rows"][0]["final_mean"] == res["rows"][0]["final_mean"]
