@@ -29,11 +29,20 @@ ablation() {
   "$BIN/tt-curves" train --config configs/train/puma_gains_episode.yaml --seeds 0 1 2 --root "$ROOT" --quiet \
     --set name=puma_gains_episode_uncapped reward_cap=null
 }
+# Gains per episode at the best constant's budget: tuned TT's search spent 1536 simulated episodes
+# (results/action-spaces/baselines.json), so both algorithms also train that long (same settings, held-out
+# curve every 64 episodes): the comparison the constant deserves, beside the study's per-algorithm budget.
+budget_matched() {
+  for cfg in puma_gains_episode_sac puma_gains_episode; do
+    "$BIN/tt-curves" train --config "configs/train/$cfg.yaml" --seeds 0 1 2 --root "$ROOT" --quiet \
+      --set name="${cfg/gains_episode/gains_episode_1536}" total_timesteps=1536 eval.eval_freq=64 checkpoint_freq=64
+  done
+}
 pids=()
 if [[ $STREAMS == *a* ]]; then
   { stream puma_gains_episode:"0 1 2"; ablation; stream puma_gains_step:"0 1 2" \
     puma_residual_hc:"0 1 2" puma_residual_tt:"0 1 2" puma_torque:"0 1 2" puma_impedance:"0 1 2" \
-    puma_impedance_variable:"0 1 2" puma_gains_episode_sac:"0 1 2" planar_gains_episode:0 \
+    puma_impedance_variable:"0 1 2" puma_gains_episode_sac:"0 1 2"; budget_matched; stream planar_gains_episode:0 \
     planar_gains_step:0 planar_residual_hc:0 planar_residual_tt:0 planar_torque:0 planar_impedance:0 planar_impedance_variable:0; } &
   pids+=($!)
 fi

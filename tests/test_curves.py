@@ -227,3 +227,16 @@ def test_curves_are_deterministic_under_the_seed(tmp_path):
         np.testing.assert_array_equal(x, y)
     # The curve moves with the policy: the untrained and the trained points differ.
     assert not np.array_equal(results[0][1][0], results[0][1][-1])
+
+
+def test_the_training_script_runs_every_study_config():
+    """scripts/train_action_spaces.sh trains every study config: 3 seeds on the PUMA, 1 on the planar arm."""
+    import re
+
+    text = (REPO / "scripts" / "train_action_spaces.sh").read_text()
+    jobs = re.findall(r'\b((?:puma|planar)_[a-z_]+):"?([0-9][0-9 ]*)"?', text)
+    seeds = {name: s.split() for name, s in jobs}
+    assert len(seeds) == len(jobs), "a config is listed twice"
+    assert set(seeds) == {p.stem for p in STUDY}
+    for name, s in seeds.items():
+        assert s == (["0", "1", "2"] if name.startswith("puma") else ["0"]), name
