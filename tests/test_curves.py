@@ -240,3 +240,15 @@ def test_the_training_script_runs_every_study_config():
     assert set(seeds) == {p.stem for p in STUDY}
     for name, s in seeds.items():
         assert s == (["0", "1", "2"] if name.startswith("puma") else ["0"]), name
+
+
+@pytest.mark.parametrize("runs, results", [("models/action-spaces", "results/action-spaces"),
+                                           ("models/panda", "results/panda-learning")])
+def test_the_committed_learning_tables_are_what_the_committed_runs_give(tmp_path, runs, results, monkeypatch):
+    """``make eval``'s ``tt-curves report`` (no simulation) remakes the committed table and JSON rows from the
+    committed runs and baselines, number for number."""
+    monkeypatch.chdir(REPO)  # the JSON names each run by the path it was read from, as make eval does
+    res = curves.report(Path(runs), Path(results) / "baselines.json", tmp_path)
+    assert (tmp_path / "curves.md").read_text() == (REPO / results / "curves.md").read_text()
+    committed = json.loads((REPO / results / "curves.json").read_text())
+    assert json.loads(json.dumps(res["rows"])) == committed["rows"]
