@@ -1,10 +1,9 @@
 #!/usr/bin/env bash
 # The action-space study's runs (configs/train/{puma,planar}_MODE[_sac].yaml, written by
 # scripts/make_action_space_configs.py: seven modes, PPO and SAC): 3 seeds on the PUMA, 1 on the planar
-# arm, into ROOT/NAME/seedS (default models/action-spaces-0.5: the 0.5 re-run, committed run by run as its
-# legs finish; models/action-spaces holds the 0.4 study until the re-run is complete), as two streams at
-# once (one per core of the 2-core machine; each run's two envs share its core with the learner). The
-# PUMA's runs come first (the issue's acceptance is on them).
+# arm, into ROOT/NAME/seedS (default models/action-spaces: the 0.5 re-run, committed run by run as its legs
+# finish), as two streams at once (one per core of the 2-core machine; each run's two envs share its core
+# with the learner). The PUMA's runs come first (the issue's acceptance is on them).
 #
 # Resumable, in legs: run it again after an interruption (or in the next session) and `tt-curves train`
 # skips finished seeds and continues the others from their last checkpoint (ROOT/NAME/seedS/checkpoints).
@@ -15,7 +14,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${BIN:-.venv/bin}
-ROOT=${ROOT:-models/action-spaces-0.5}
+ROOT=${ROOT:-models/action-spaces}
 STREAMS=${STREAMS:-ab}
 stream() {
   for job in "$@"; do

@@ -435,6 +435,10 @@ def report_markdown(rows: Sequence[Mapping[str, Any]], baselines: Mapping[str, M
              "seeds, and how many episodes never reached the desired force): well below 1, the agent let go of the "
              "surface; at the force limit (5 by default), it pressed until the protective stop.", ""]
     for robot, base in baselines.items():
+        robot_rows = sorted((r for r in rows if r["robot"] == robot), key=_row_order)
+        if not robot_rows:  # a study trained in legs: its baselines are in, its runs not yet
+            lines += [f"## {robot}", "", "No finished runs yet.", ""]
+            continue
         lines += [f"## {robot}", "",
                   f"Baselines on the same held-out set: paper HC {base['paper_hc']:.4f}, paper TT "
                   f"{base['paper_tt']:.4f}, tuned HC {base['tuned_hc']:.4f} ({base['tuned_hc_episodes']} episodes), "
@@ -446,7 +450,7 @@ def report_markdown(rows: Sequence[Mapping[str, Any]], baselines: Mapping[str, M
                   "| held-out peak force / desired (episodes below 1) "
                   "| safety terminations in training (of episodes) | training wall time (min) |",
                   "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-        for row in sorted((r for r in rows if r["robot"] == robot), key=_row_order):
+        for row in robot_rows:
             safety = " / ".join(f"{s} ({s / max(n, 1):.0%})" for s, n in
                                 zip(row["safety_terminations"], row["training_episodes"], strict=True))
             wall = " / ".join(f"{w / 60:.1f}" for w in row["train_wall_time_s"])
@@ -542,6 +546,8 @@ def report(runs_root: Path, baselines_path: Path, out: Path) -> dict[str, Any]:
     for robot, base in baselines.items():
         if any(runs[0].env_id == base["env_id"] for runs in groups.values()):
             plot(out / f"curves_{robot}.png", robot, groups, base)
+        else:  # no runs for this robot (yet): no figure, not an older run's
+            (out / f"curves_{robot}.png").unlink(missing_ok=True)
     return result
 
 

@@ -159,6 +159,14 @@ def test_report_from_runs(tmp_path):
     assert (tmp_path / "out" / "curves_puma.png").stat().st_size > 10_000
     again = json.loads((tmp_path / "out" / "curves.json").read_text())
     assert again["rows"][0]["final_mean"] == res["rows"][0]["final_mean"]
+    # A robot with baselines but no runs yet (a study trained in legs): said so, and no figure, not a stale one.
+    doc = json.loads(bpath.read_text())
+    doc["robots"].append({**doc["robots"][0], "robot": "planar", "env_id": "TargetTrack-Planar-v0"})
+    bpath.write_text(json.dumps(doc))
+    (tmp_path / "out" / "curves_planar.png").write_bytes(b"an older run's figure")
+    curves.report(root, bpath, tmp_path / "out")
+    assert "## planar\n\nNo finished runs yet." in (tmp_path / "out" / "curves.md").read_text()
+    assert not (tmp_path / "out" / "curves_planar.png").exists()
 
 
 def test_search_scores_on_validation_scenarios(tmp_path):

@@ -10,7 +10,7 @@ hyperparameters: {learning_rate: 0.001, n_steps: 10, batch_size: 20, n_epochs: 1
   gamma: 0.0, gae_lambda: 1.0, clip_range: 0.2, ent_coef: 0.0}
 policy_kwargs:
   net_arch: [64, 64]
-  log_std_init: -1.0
+  log_std_init: -2.0
 n_envs: 2
 vec_env: batched
 seed: 1
@@ -18,4 +18,5 @@ normalize: {norm_obs: true, norm_reward: true}
 eval: {heldout: puma, eval_freq: 50, at_start: true}
 checkpoint_freq: 50
 reward_floor: null
+reward_cap: 10.0
 tune: {}

@@ -18,4 +18,5 @@ normalize: {norm_obs: true, norm_reward: true}
 eval: {heldout: puma, eval_freq: 37500, at_start: true}
 checkpoint_freq: 37500
 reward_floor: null
+reward_cap: 10.0
 tune: {}

@@ -10,7 +10,7 @@ hyperparameters: {learning_rate: 0.0003, n_steps: 512, batch_size: 256, n_epochs
   gamma: 0.98, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0}
 policy_kwargs:
   net_arch: [64, 64]
-  log_std_init: -4.0
+  log_std_init: -3.0
 n_envs: 2
 vec_env: batched
 seed: 1
@@ -18,4 +18,5 @@ normalize: {norm_obs: true, norm_reward: true}
 eval: {heldout: puma, eval_freq: 37500, at_start: true}
 checkpoint_freq: 37500
 reward_floor: null
+reward_cap: 100.0
 tune: {}
