@@ -29,6 +29,7 @@ simulates nothing: it reads the committed runs and baselines (``make eval``).
 from __future__ import annotations
 
 import argparse
+import functools
 import itertools
 import json
 import math
@@ -146,17 +147,30 @@ def _desired_forces(heldout: str, env_id: str, names: Sequence[str]) -> list[flo
     """The desired force (N) of each named held-out scenario: the scenario's own, else the set's keywords',
     else the env's default; nan for every one where the set cannot be read here (a run evaluated on a file
     that is not on this machine)."""
+    path = Path(heldout)
+    # The file's mtime is in the key so that a set edited between two reports in one process is re-read.
+    by_name = _desired_forces_of_set(heldout, env_id, path.stat().st_mtime_ns if path.is_file() else None)
+    if by_name is None:
+        return [math.nan] * len(names)
+    return [by_name.get(n, math.nan) for n in names]
+
+
+@functools.cache
+def _desired_forces_of_set(heldout: str, env_id: str, mtime_ns: int | None) -> dict[str, float] | None:
+    """Scenario name -> desired force for one held-out set; cached because a report reads the same set once
+    per run (every run of a robot shares it). None where the set cannot be read here."""
+    from baselines.heldout import robot_of_env_id
     from tt_envs import registry
     from tt_envs.scenarios import load_heldout
 
     try:
         hs = load_heldout(heldout)
     except (OSError, ValueError, KeyError, TypeError):
-        return [math.nan] * len(names)
-    robot = next(r for r, e in registry.ROBOT_ENV_IDS.items() if e == env_id)
-    default = float(hs.env_kwargs.get("desired_force", registry.robot(robot).env_class().keywords()["desired_force"]))
-    by_name = {str(sc.get("name")): float(sc.get("desired_force", default)) for sc in hs.scenarios}
-    return [by_name.get(n, math.nan) for n in names]
+        return None
+    robot = robot_of_env_id(env_id)
+    env_default = registry.robot(robot).env_class().keywords()["desired_force"] if robot else math.nan
+    default = float(hs.env_kwargs.get("desired_force", env_default))
+    return {str(sc.get("name")): float(sc.get("desired_force", default)) for sc in hs.scenarios}
 
 
 def _timing(env_id: str, env_kwargs: Mapping[str, Any]) -> tuple[float, float]:
