@@ -499,7 +499,7 @@ def plot(path: Path, robot: str, groups: Mapping[str, Sequence[RunCurve]], base:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 1, figsize=(9.5, 10.5), squeeze=False)
+    fig, axes = plt.subplots(2, 1, figsize=(12.5, 10.5), squeeze=False)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     names = [n for n in groups if groups[n][0].env_id == base["env_id"]]
     # One colour per mode on every robot (the study's modes first, in their order).
@@ -528,7 +528,8 @@ def plot(path: Path, robot: str, groups: Mapping[str, Sequence[RunCurve]], base:
         if i == 0:
             ax.set_title(f"{robot}: held-out cost while learning (PPO solid, SAC dashed; mean, band: best to "
                          "worst seed)", fontsize=10)
-            ax.legend(fontsize=7, loc="upper right", ncol=2)
+            # Outside the axes, right of the top panel: inside, it hid the curves at the top of the scale.
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
         else:
             ax.set_title(f"{robot}: against training wall time (two runs shared the 2 cores)", fontsize=9)
     fig.tight_layout()
