@@ -147,18 +147,17 @@ def _desired_forces(heldout: str, env_id: str, names: Sequence[str]) -> list[flo
     """The desired force (N) of each named held-out scenario: the scenario's own, else the set's keywords',
     else the env's default; nan for every one where the set cannot be read here (a run evaluated on a file
     that is not on this machine)."""
-    path = Path(heldout)
-    # The file's mtime is in the key so that a set edited between two reports in one process is re-read.
-    by_name = _desired_forces_of_set(heldout, env_id, path.stat().st_mtime_ns if path.is_file() else None)
+    by_name = _desired_forces_of_set(heldout, env_id)
     if by_name is None:
         return [math.nan] * len(names)
     return [by_name.get(n, math.nan) for n in names]
 
 
 @functools.cache
-def _desired_forces_of_set(heldout: str, env_id: str, mtime_ns: int | None) -> dict[str, float] | None:
-    """Scenario name -> desired force for one held-out set; cached because a report reads the same set once
-    per run (every run of a robot shares it). None where the set cannot be read here."""
+def _desired_forces_of_set(heldout: str, env_id: str) -> dict[str, float] | None:
+    """Scenario name -> desired force for one held-out set; None where the set cannot be read here. Cached
+    because every run of a robot shares its set; :func:`find_runs` clears it, so each report reads each
+    set once, as it is then (a set edited between two reports in one process is re-read)."""
     from baselines.heldout import robot_of_env_id
     from tt_envs import registry
     from tt_envs.scenarios import load_heldout
@@ -186,6 +185,7 @@ def find_runs(root: str | Path) -> dict[str, list[RunCurve]]:
     root = Path(root)
     if not root.is_dir():
         raise ConfigError(f"--runs {root}: no such directory (tt-curves train writes ROOT/NAME/seedS)")
+    _desired_forces_of_set.cache_clear()
     groups: dict[str, list[RunCurve]] = {}
     for summary in sorted(root.glob("*/seed*/train_summary.json")):
         run = load_run(summary.parent)
