@@ -529,7 +529,9 @@ def plot(path: Path, robot: str, groups: Mapping[str, Sequence[RunCurve]], base:
             ax.set_title(f"{robot}: held-out cost while learning (PPO solid, SAC dashed; mean, band: best to "
                          "worst seed)", fontsize=10)
             # Outside the axes, right of the top panel: inside, it hid the curves at the top of the scale.
-            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+            # Long handles, so that SAC's dashes show between the markers.
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                      handlelength=4.0)
         else:
             ax.set_title(f"{robot}: against training wall time (two runs shared the 2 cores)", fontsize=9)
     fig.tight_layout()
